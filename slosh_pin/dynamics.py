@@ -1,0 +1,40 @@
+"""The right-hand side: Pinocchio ABA with the pivot torques, plus energy and momentum of a state.
+
+Gravity is zero (free space). v is Pinocchio's generalised velocity: the free-flyer twist in the root
+frame, then each spherical joint's relative angular rate in its child frame.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from .pivot import Pivots, pivot_torque, pivots_of, spring_energy
+from .urdf import SloshModel
+
+
+class Dynamics:
+    """Accelerations, energy and momenta for one :class:`SloshModel` (owns a ``pin.Data``)."""
+
+    def __init__(self, sm: SloshModel):
+        self.sm = sm
+        self.model = sm.model
+        self.data = sm.model.createData()
+        self.pivots: Pivots = pivots_of(sm)
+
+    def acceleration(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """dv/dt (nv,) from ``pin.aba`` with the pivot spring/damper torques."""
+        tau = pivot_torque(self.pivots, q, v, self.model.nv)
+        return pin.aba(self.model, self.data, q, v, tau)
+
+    def energy(self, q: np.ndarray, v: np.ndarray) -> float:
+        """Kinetic plus pivot-spring energy (J)."""
+        return float(pin.computeKineticEnergy(self.model, self.data, q, v)) + spring_energy(self.pivots, q)
+
+    def momentum(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(linear momentum kg m/s, angular momentum about the system CM N m s), both world frame."""
+        hg = pin.computeCentroidalMomentum(self.model, self.data, q, v)
+        return hg.linear.copy(), hg.angular.copy()
+
+    def base_rotation(self, q: np.ndarray) -> np.ndarray:
+        """Rotation of the root (core) link in the world."""
+        return pin.Quaternion(q[3:7]).normalized().matrix()

@@ -1,0 +1,135 @@
+"""Linearisation about steady spin with Pinocchio's analytic ABA derivatives.
+
+Steady spin (slosh bodies at rest at their neutral pose, rigid spin about the stack's principal axis
+through the CM) is an equilibrium of the reduced state
+
+    x = (v, u_1, ..., u_n)      v: free-flyer twist (root frame) and joint rates; u_j: joint tangent
+
+because with zero gravity the accelerations do not depend on the base pose (its columns of
+d(ddq)/dq vanish; checked in the tests). Then
+
+    A = [[ dA/dv + Minv dtau/dv ,  (dA/dq + Minv dtau/dq)[:, joints] ],
+         [ S (joint rows of the identity) ,  0                         ]]
+
+with dA/dq, dA/dv, Minv from ``pin.computeABADerivatives`` (tangent-space, consistent with
+``pin.integrate``) and dtau from :func:`slosh_pin.pivot.pivot_jacobians`.
+
+The nutation mode is the eigenpair whose velocity part lies most in the subspace of rigid transverse
+rotations about the CM (kinetic-energy metric), not simply the largest real part: with strong slosh
+modes a slosh eigenvalue can be the least stable one. tau = 1 / Re(lambda) (negative: decaying) and the
+frequency is |Im(lambda)|, the body-frame nutation frequency (rad/s).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from .dynamics import Dynamics
+from .errors import SloshModelError
+from .pivot import pivot_jacobians, pivot_torque
+from .spin import StackAxes, stack_axes, steady_spin_velocity
+from .urdf import SloshModel
+
+
+@dataclass(frozen=True)
+class LinearResult:
+    """Linearisation about steady spin at ``w`` rad/s.
+
+    a: state matrix of x = (v, joint tangents); eigenvalues (1/s); mode: index of the nutation mode;
+    tau_s: 1/Re(lambda) (s, negative = decaying); frequency_rad_s: |Im(lambda)| (body frame);
+    participation: fraction (0..1) of the mode's kinetic energy in rigid transverse rotation.
+    """
+    w: float
+    a: np.ndarray
+    eigenvalues: np.ndarray
+    eigenvectors: np.ndarray
+    mode: int
+    tau_s: float
+    frequency_rad_s: float
+    participation: float
+    rigid_frequency_rad_s: float
+
+    @property
+    def nutation_eigenvalue(self) -> complex:
+        return complex(self.eigenvalues[self.mode])
+
+    @property
+    def fastest_rate(self) -> float:
+        """Largest |lambda| (1/s): sets the integrator's step."""
+        return float(np.abs(self.eigenvalues).max())
+
+
+def state_matrix(sm: SloshModel, q: np.ndarray, v: np.ndarray, dyn: Dynamics | None = None) -> np.ndarray:
+    """A = d(x_dot)/dx at (q, v), x = (v, slosh-joint tangents)."""
+    dyn = dyn or Dynamics(sm)
+    model, data, pv = dyn.model, dyn.data, dyn.pivots
+    nv = model.nv
+    tau = pivot_torque(pv, q, v, nv)
+    ddq_dq, ddq_dv, minv = pin.computeABADerivatives(model, data, q, v, tau)
+    dtau_dq, dtau_dv = pivot_jacobians(pv, q, nv)
+    joint_cols = np.arange(6, nv)
+    nj = len(joint_cols)
+    a = np.zeros((nv + nj, nv + nj))
+    a[:nv, :nv] = ddq_dv + minv @ dtau_dv
+    a[:nv, nv:] = (ddq_dq + minv @ dtau_dq)[:, joint_cols]
+    # du/dt = Jr(u)^-1 v_j: identity to first order at the neutral pose (u = 0)
+    a[nv:, joint_cols] = np.eye(nj)
+    return a
+
+
+def equilibrium_residual(dyn: Dynamics, q: np.ndarray, v: np.ndarray) -> float:
+    """Max |dv/dt| (1/s^2 or m/s^2) at a supposed steady-spin state: zero at a relative equilibrium."""
+    return float(np.abs(dyn.acceleration(q, v)).max())
+
+
+def linearize(sm: SloshModel, w: float, axes: StackAxes | None = None) -> LinearResult:
+    """Linearise about steady spin at ``w`` rad/s (see module doc) and pick out the nutation mode."""
+    axes = axes or stack_axes(sm)
+    dyn = Dynamics(sm)
+    model = sm.model
+    q = pin.neutral(model)
+    v = steady_spin_velocity(sm, axes, w)
+    resid = equilibrium_residual(dyn, q, v)
+    scale = w * w * max(1.0, float(np.linalg.norm(axes.com)))
+    if resid > 1e-9 * scale:
+        raise SloshModelError(
+            f"{sm.source}: steady spin at {w:.6g} rad/s is not a relative equilibrium at the neutral "
+            f"pose (max acceleration {resid:.3g}): a slosh body is not aligned with the spin field")
+    a = state_matrix(sm, q, v, dyn)
+    lam, vec = np.linalg.eig(a)
+
+    # Rigid transverse rotations about the CM, as generalised velocities (joints at rest).
+    nv = model.nv
+    m = pin.crba(model, dyn.data, q)
+    m = np.triu(m) + np.triu(m, 1).T
+    basis = []
+    for i in range(3):
+        if i == axes.spin_index:
+            continue
+        e = axes.axes[:, i]
+        phi = np.zeros(nv)
+        phi[:3] = -np.cross(e, axes.com)
+        phi[3:6] = e
+        basis.append(phi)
+    b = np.array(basis).T
+    gram = b.T @ m @ b
+    best, best_score = -1, -1.0
+    w_rigid = axes.rigid_nutation_frequency(w)
+    for k, lk in enumerate(lam):
+        if lk.imag <= 1e-9 * max(1.0, w):
+            continue
+        dv = vec[:nv, k]
+        energy = float(np.real(np.conj(dv) @ m @ dv))
+        if energy <= 0:
+            continue
+        proj = b.T @ m @ dv
+        score = float(np.real(np.conj(proj) @ np.linalg.solve(gram, proj))) / energy
+        if score > best_score:
+            best, best_score = k, score
+    if best < 0:
+        raise SloshModelError(f"{sm.source}: no oscillatory nutation mode found at {w:.6g} rad/s")
+    lk = lam[best]
+    tau = np.inf if lk.real == 0 else 1.0 / lk.real
+    return LinearResult(w, a, lam, vec, best, float(tau), float(abs(lk.imag)), best_score, w_rigid)

@@ -1,0 +1,120 @@
+"""Steady spin of the whole stack: spin axis, initial state with a nutation angle, nutation angle.
+
+The spin axis is the principal axis of the whole stack (slosh bodies at their neutral pose) nearest the
+root link's z axis, through the system CM. The nutation angle is the angle between that body-fixed axis
+and the system angular momentum about the CM (``pin.computeCentroidalMomentum``).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from .errors import SloshModelError
+from .urdf import SloshModel
+
+
+@dataclass(frozen=True)
+class StackAxes:
+    """Mass properties of the stack at rest, root-link frame: CM (m), inertia about CM (kg m^2),
+    principal moments (kg m^2) and axes; ``spin`` and ``transverse`` are unit vectors."""
+    mass: float
+    com: np.ndarray
+    inertia: np.ndarray
+    moments: np.ndarray
+    axes: np.ndarray
+    spin_index: int
+
+    @property
+    def spin(self) -> np.ndarray:
+        return self.axes[:, self.spin_index]
+
+    @property
+    def transverse(self) -> np.ndarray:
+        return self.axes[:, [i for i in range(3) if i != self.spin_index][0]]
+
+    @property
+    def i_spin(self) -> float:
+        return float(self.moments[self.spin_index])
+
+    @property
+    def i_transverse(self) -> tuple[float, float]:
+        others = [float(self.moments[i]) for i in range(3) if i != self.spin_index]
+        return others[0], others[1]
+
+    def rigid_nutation_frequency(self, w: float) -> float:
+        """Body-frame nutation frequency (rad/s) of the stack with its slosh bodies locked:
+        w sqrt((Is - I1)(Is - I2) / (I1 I2)); w |Is - IT| / IT for an axisymmetric stack."""
+        i1, i2 = self.i_transverse
+        prod = (self.i_spin - i1) * (self.i_spin - i2) / (i1 * i2)
+        return w * math.sqrt(abs(prod))
+
+    @property
+    def prolate(self) -> bool:
+        return self.i_spin < min(self.i_transverse)
+
+    @property
+    def oblate(self) -> bool:
+        return self.i_spin > max(self.i_transverse)
+
+
+def stack_axes(sm: SloshModel) -> StackAxes:
+    """Mass properties of the stack with every slosh body at its neutral pose, base at the origin."""
+    model = sm.model
+    data = model.createData()
+    q = pin.neutral(model)
+    pin.ccrba(model, data, q, np.zeros(model.nv))
+    inertia = data.Ig.inertia.copy()
+    com = data.com[0].copy()
+    moments, axes = np.linalg.eigh(inertia)
+    spin_index = int(np.argmax(np.abs(axes[2, :])))
+    axes = axes * np.sign(axes[np.argmax(np.abs(axes), axis=0), range(3)])  # deterministic signs
+    if axes[2, spin_index] < 0:
+        axes[:, spin_index] *= -1
+    return StackAxes(float(data.Ig.mass), com, inertia, moments, axes, spin_index)
+
+
+def steady_spin_velocity(sm: SloshModel, axes: StackAxes, w: float,
+                         transverse_rate: float = 0.0) -> np.ndarray:
+    """Generalised velocity v of the rigid stack spinning at ``w`` rad/s about its spin axis through the
+    CM, plus ``transverse_rate`` rad/s about a transverse principal axis; slosh joints at rest.
+
+    Free-flyer velocity is in the root-link frame: omega, and the root origin's velocity -omega x com.
+    """
+    omega = w * axes.spin + transverse_rate * axes.transverse
+    v = np.zeros(sm.model.nv)
+    v[:3] = -np.cross(omega, axes.com)
+    v[3:6] = omega
+    return v
+
+
+def check_rpm(rpm: float, source: str = "") -> float:
+    """Validate a spin rate in rpm (finite, > 0, < 10000) and return it in rad/s."""
+    try:
+        r = float(rpm)
+    except (TypeError, ValueError):
+        raise SloshModelError(f"{source}rpm={rpm!r}: not a number") from None
+    if not math.isfinite(r) or r <= 0 or r > 1e4:
+        raise SloshModelError(f"{source}rpm={rpm!r}: spin rate must be finite, > 0 and < 10000 rpm")
+    return r * 2.0 * math.pi / 60.0
+
+
+def initial_state(sm: SloshModel, w: float, nutation_deg: float = 1.0,
+                  axes: StackAxes | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(q, v): stack at rest pose, spinning at ``w`` rad/s, with a transverse rate giving an initial
+    nutation of ``nutation_deg`` degrees: tan(theta) = I_t w_t / (I_s w)."""
+    axes = axes or stack_axes(sm)
+    if not 0 <= nutation_deg < 90:
+        raise SloshModelError(f"{sm.source}: nutation_deg={nutation_deg!r}: must be in [0, 90) degrees")
+    i_t = float(axes.transverse @ axes.inertia @ axes.transverse)
+    w_t = axes.i_spin * w * math.tan(math.radians(nutation_deg)) / i_t
+    return pin.neutral(sm.model), steady_spin_velocity(sm, axes, w, w_t)
+
+
+def nutation_angle(h_body: np.ndarray, spin_axis: np.ndarray) -> float:
+    """Angle (rad) between the body spin axis and the angular momentum, both in the body frame.
+
+    atan2 of cross and dot keeps full precision at small angles (arccos would not)."""
+    return math.atan2(np.linalg.norm(np.cross(spin_axis, h_body)), float(spin_axis @ h_body))

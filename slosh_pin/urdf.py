@@ -1,0 +1,328 @@
+"""Load a spacecraft with slosh bodies from URDF into a Pinocchio model.
+
+The convention (README, "URDF convention"):
+
+* the root link is the core body and gets a Pinocchio free-flyer joint (6 DOF);
+* ``fixed`` joints merge their child rigidly into the parent (e.g. non-sloshing propellant m3);
+* a ``floating`` joint marks a slosh body; a top-level ``<slosh joint=... model="pendulum|slug"
+  stiffness=... damping=.../>`` element names it, and the loader turns it into a
+  ``JointModelSpherical`` at the joint origin (the pivot), quaternion state;
+* stiffness in N m/rad and damping in N m s/rad, one value or three (x y z of the joint frame).
+
+Everything is checked here so that a bad file fails with a :class:`SloshModelError` naming the file,
+the element and the value, never with a traceback from inside Pinocchio.
+"""
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from .errors import SloshModelError
+
+SLOSH_MODELS = ("pendulum", "slug")
+SUPPORTED_JOINTS = ("fixed", "floating")
+
+
+@dataclass(frozen=True)
+class SloshJoint:
+    """One slosh body's pivot: a spherical joint with a diagonal spring and damper (joint frame).
+
+    stiffness: N m/rad about x, y, z; damping: N m s/rad about x, y, z.
+    idx_q / idx_v: where the joint's quaternion (x, y, z, w) and angular rate live in q and v.
+    """
+
+    name: str
+    model: str
+    joint_id: int
+    idx_q: int
+    idx_v: int
+    stiffness: tuple[float, float, float]
+    damping: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class SloshModel:
+    """A loaded stack: the Pinocchio model plus the slosh joints' spring/damper parameters.
+
+    ``source`` is the file it came from (for error messages). ``model.gravity`` is zero: the paper's
+    stack is in free space.
+    """
+
+    name: str
+    source: str
+    model: pin.Model
+    slosh: tuple[SloshJoint, ...]
+    link_names: tuple[str, ...] = field(default=())
+
+    def joint(self, name: str) -> SloshJoint:
+        for j in self.slosh:
+            if j.name == name:
+                return j
+        raise SloshModelError(
+            f"{self.source}: no slosh joint named {name!r} (slosh joints: "
+            f"{', '.join(j.name for j in self.slosh) or 'none'})")
+
+    def with_params(self, **overrides) -> "SloshModel":
+        """Copy with pivot parameters replaced, e.g. ``with_params(tank_pivot_damping=10.0)``.
+
+        Keys are ``JOINT_stiffness`` / ``JOINT_damping`` (or a dict via :meth:`with_joint_params`);
+        values one number or three (x, y, z), SI units.
+        """
+        by_joint: dict[str, dict] = {}
+        for key, value in overrides.items():
+            for param in ("stiffness", "damping"):
+                if key.endswith("_" + param):
+                    by_joint.setdefault(key[: -len(param) - 1], {})[param] = value
+                    break
+            else:
+                raise SloshModelError(
+                    f"{self.source}: unknown parameter {key!r}: use JOINT_stiffness or JOINT_damping")
+        return self.with_joint_params(by_joint)
+
+    def with_joint_params(self, params: dict[str, dict]) -> "SloshModel":
+        """Copy with ``{joint: {"stiffness": k, "damping": c}}`` replaced (N m/rad, N m s/rad)."""
+        names = {j.name for j in self.slosh}
+        for jn, p in params.items():
+            if jn not in names:
+                self.joint(jn)  # raises with the list of valid names
+            for param in p:
+                if param not in ("stiffness", "damping"):
+                    raise SloshModelError(
+                        f"{self.source}: joint {jn!r}: unknown parameter {param!r} "
+                        "(use stiffness or damping)")
+        new = []
+        for j in self.slosh:
+            p = params.get(j.name, {})
+            k = _triple(p["stiffness"], self.source, f"{j.name}.stiffness") if "stiffness" in p else j.stiffness
+            c = _triple(p["damping"], self.source, f"{j.name}.damping") if "damping" in p else j.damping
+            new.append(SloshJoint(j.name, j.model, j.joint_id, j.idx_q, j.idx_v, k, c))
+        return SloshModel(self.name, self.source, self.model, tuple(new), self.link_names)
+
+
+def _triple(value, source: str, where: str) -> tuple[float, float, float]:
+    """One number or three -> three finite non-negative floats, else a SloshModelError."""
+    if isinstance(value, str):
+        parts = value.replace(",", " ").split()
+    elif np.ndim(value) == 0:
+        parts = [value]
+    else:
+        parts = list(np.ravel(value))
+    if len(parts) not in (1, 3):
+        raise SloshModelError(
+            f"{source}: {where}={value!r}: give one value or three (x y z), got {len(parts)}")
+    try:
+        vals = [float(p) for p in parts]
+    except (TypeError, ValueError):
+        raise SloshModelError(f"{source}: {where}={value!r}: not a number") from None
+    for v in vals:
+        if not math.isfinite(v) or v < 0:
+            raise SloshModelError(f"{source}: {where}={value!r}: must be finite and >= 0")
+    if len(vals) == 1:
+        vals = vals * 3
+    return (vals[0], vals[1], vals[2])
+
+
+def _floats(text, n: int, source: str, where: str, default=None) -> np.ndarray:
+    if text is None:
+        if default is None:
+            raise SloshModelError(f"{source}: {where}: missing")
+        return np.array(default, dtype=float)
+    parts = text.split()
+    try:
+        vals = np.array([float(p) for p in parts])
+    except ValueError:
+        raise SloshModelError(f"{source}: {where}={text!r}: not a number") from None
+    if vals.size != n:
+        raise SloshModelError(f"{source}: {where}={text!r}: expected {n} numbers, got {vals.size}")
+    if not np.all(np.isfinite(vals)):
+        raise SloshModelError(f"{source}: {where}={text!r}: not finite")
+    return vals
+
+
+def _origin(elem, source: str, where: str) -> pin.SE3:
+    o = elem.find("origin")
+    if o is None:
+        return pin.SE3.Identity()
+    xyz = _floats(o.get("xyz"), 3, source, f"{where}/origin xyz", default=[0, 0, 0])
+    rpy = _floats(o.get("rpy"), 3, source, f"{where}/origin rpy", default=[0, 0, 0])
+    return pin.SE3(pin.rpy.rpyToMatrix(*rpy), xyz)
+
+
+def _inertia(link, source: str) -> pin.Inertia | None:
+    """The link's spatial inertia in the link frame, validated; None when it has no <inertial>."""
+    name = link.get("name")
+    inertial = link.find("inertial")
+    if inertial is None:
+        return None
+    where = f"link {name!r} <inertial>"
+    m_el = inertial.find("mass")
+    if m_el is None or m_el.get("value") is None:
+        raise SloshModelError(f"{source}: {where}: no <mass value=...>")
+    mass = _floats(m_el.get("value"), 1, source, f"{where} mass")[0]
+    if not mass > 0:
+        raise SloshModelError(f"{source}: {where}: mass={m_el.get('value')!r} must be > 0 kg")
+    i_el = inertial.find("inertia")
+    comps = {}
+    for key in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"):
+        raw = None if i_el is None else i_el.get(key)
+        comps[key] = 0.0 if raw is None else _floats(raw, 1, source, f"{where} inertia {key}")[0]
+    inertia = np.array([[comps["ixx"], comps["ixy"], comps["ixz"]],
+                        [comps["ixy"], comps["iyy"], comps["iyz"]],
+                        [comps["ixz"], comps["iyz"], comps["izz"]]])
+    eig = np.linalg.eigvalsh(inertia)
+    scale = max(1.0, float(np.abs(eig).max()))
+    if eig.min() < -1e-12 * scale:
+        raise SloshModelError(
+            f"{source}: {where}: inertia is not positive semi-definite (principal moments "
+            f"{', '.join(f'{e:.6g}' for e in eig)} kg m^2)")
+    placement = _origin(inertial, source, where)
+    rot = placement.rotation
+    return pin.Inertia(mass, placement.translation, rot @ inertia @ rot.T)
+
+
+def _read_root(path: str | Path) -> tuple[ET.Element, str]:
+    source = str(path)
+    p = Path(path)
+    if not p.is_file():
+        raise SloshModelError(f"{source}: no such file")
+    try:
+        root = ET.parse(p).getroot()
+    except ET.ParseError as e:
+        raise SloshModelError(f"{source}: not valid XML ({e})") from None
+    if root.tag != "robot":
+        raise SloshModelError(f"{source}: not URDF: root element is <{root.tag}>, expected <robot>")
+    return root, source
+
+
+def load_urdf(path: str | Path, name: str | None = None) -> SloshModel:
+    """Parse a URDF file in the slosh_pin convention and build the Pinocchio model (gravity zero)."""
+    root, source = _read_root(path)
+    links = {}
+    for link in root.findall("link"):
+        ln = link.get("name")
+        if not ln:
+            raise SloshModelError(f"{source}: <link> without a name")
+        if ln in links:
+            raise SloshModelError(f"{source}: link {ln!r} defined twice")
+        links[ln] = link
+    if not links:
+        raise SloshModelError(f"{source}: URDF has no <link>")
+
+    joints = {}
+    children: dict[str, list] = {}
+    parent_of: dict[str, str] = {}
+    for j in root.findall("joint"):
+        jn = j.get("name")
+        jt = j.get("type")
+        if not jn:
+            raise SloshModelError(f"{source}: <joint> without a name")
+        if jn in joints:
+            raise SloshModelError(f"{source}: joint {jn!r} defined twice")
+        if jt not in SUPPORTED_JOINTS:
+            raise SloshModelError(
+                f"{source}: joint {jn!r} type={jt!r}: slosh_pin supports only 'fixed' (rigid merge) "
+                "and 'floating' (slosh body on a spherical pivot)")
+        pe, ce = j.find("parent"), j.find("child")
+        pl = None if pe is None else pe.get("link")
+        cl = None if ce is None else ce.get("link")
+        for role, ln in (("parent", pl), ("child", cl)):
+            if ln not in links:
+                raise SloshModelError(f"{source}: joint {jn!r} <{role} link={ln!r}>: no such link")
+        if cl in parent_of:
+            raise SloshModelError(f"{source}: link {cl!r} is the child of two joints")
+        parent_of[cl] = pl
+        joints[jn] = j
+        children.setdefault(pl, []).append(j)
+
+    roots = [ln for ln in links if ln not in parent_of]
+    if len(roots) != 1:
+        raise SloshModelError(
+            f"{source}: expected one root link (the core body), found {len(roots)}: {roots}")
+    root_link = roots[0]
+
+    slosh_specs = {}
+    for s in root.findall("slosh"):
+        jn = s.get("joint")
+        if jn not in joints:
+            raise SloshModelError(f"{source}: <slosh joint={jn!r}>: no such joint")
+        if joints[jn].get("type") != "floating":
+            raise SloshModelError(
+                f"{source}: <slosh joint={jn!r}>: joint type is {joints[jn].get('type')!r}, "
+                "a slosh joint must be 'floating'")
+        if jn in slosh_specs:
+            raise SloshModelError(f"{source}: <slosh joint={jn!r}> given twice")
+        kind = s.get("model")
+        if kind not in SLOSH_MODELS:
+            raise SloshModelError(
+                f"{source}: <slosh joint={jn!r}> model={kind!r}: must be one of {SLOSH_MODELS}")
+        k = _triple(s.get("stiffness", "0"), source, f"<slosh joint={jn!r}> stiffness")
+        if s.get("damping") is None:
+            raise SloshModelError(f"{source}: <slosh joint={jn!r}>: damping is required (N m s/rad)")
+        c = _triple(s.get("damping"), source, f"<slosh joint={jn!r}> damping")
+        slosh_specs[jn] = (kind, k, c)
+    for jn, j in joints.items():
+        if j.get("type") == "floating" and jn not in slosh_specs:
+            raise SloshModelError(
+                f"{source}: floating joint {jn!r} has no <slosh joint={jn!r} .../> element: "
+                "slosh_pin cannot tell what kind of slosh body it is")
+
+    model = pin.Model()
+    model.name = name or root.get("name") or Path(source).stem
+    model.gravity = pin.Motion.Zero()
+    link_order: list[str] = []
+    slosh_joints: list[SloshJoint] = []
+
+    def attach(link_name: str, joint_id: int, placement: pin.SE3, moving_body: bool, parent_frame: int):
+        link = links[link_name]
+        inertia = _inertia(link, source)
+        if inertia is None and moving_body:
+            raise SloshModelError(
+                f"{source}: link {link_name!r} has no <inertial>: a core or slosh body needs mass")
+        if inertia is not None:
+            model.appendBodyToJoint(joint_id, inertia, placement)
+        frame = model.addFrame(pin.Frame(link_name, joint_id, parent_frame, placement, pin.FrameType.BODY))
+        link_order.append(link_name)
+        for j in children.get(link_name, []):
+            jn = j.get("name")
+            origin = _origin(j, source, f"joint {jn!r}")
+            child = j.find("child").get("link")
+            if j.get("type") == "fixed":
+                attach(child, joint_id, placement * origin, False, frame)
+            else:
+                kind, k, c = slosh_specs[jn]
+                jid = model.addJoint(joint_id, pin.JointModelSpherical(), placement * origin, jn)
+                slosh_joints.append(SloshJoint(jn, kind, jid, model.idx_qs[jid], model.idx_vs[jid], k, c))
+                attach(child, jid, pin.SE3.Identity(), True, frame)
+
+    root_id = model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "root")
+    attach(root_link, root_id, pin.SE3.Identity(), True, 0)
+
+    sm = SloshModel(model.name, source, model, tuple(slosh_joints), tuple(link_order))
+    for sj in sm.slosh:
+        if sj.model == "slug":
+            _check_slug(sm, sj)
+    return sm
+
+
+def _check_slug(sm: SloshModel, sj: SloshJoint) -> None:
+    """A slug is a sphere spinning about its centre: CM at the pivot, isotropic inertia."""
+    inertia = sm.model.inertias[sj.joint_id]
+    subtree = [i for i in range(1, sm.model.njoints) if sj.joint_id in sm.model.supports[i]]
+    if subtree != [sj.joint_id]:
+        raise SloshModelError(f"{sm.source}: <slosh joint={sj.name!r} model='slug'>: a slug cannot carry "
+                              "other slosh bodies")
+    lever = inertia.lever
+    if np.linalg.norm(lever) > 1e-9:
+        raise SloshModelError(
+            f"{sm.source}: <slosh joint={sj.name!r} model='slug'>: the slug's CM is "
+            f"{np.linalg.norm(lever):.6g} m from its pivot (must be at the pivot)")
+    moments = np.linalg.eigvalsh(inertia.inertia)
+    if moments.max() - moments.min() > 1e-9 * max(1.0, moments.max()):
+        raise SloshModelError(
+            f"{sm.source}: <slosh joint={sj.name!r} model='slug'>: slug inertia is not isotropic "
+            f"(principal moments {', '.join(f'{m:.6g}' for m in moments)} kg m^2)")

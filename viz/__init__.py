@@ -1,0 +1,1 @@
+"""meshcat front end (issue 4)."""
