@@ -1,11 +1,22 @@
 """slosh_pin: nutation growth of spinning spacecraft with propellant slosh, on Pinocchio.
 
-URDF -> :func:`load` -> :class:`SloshModel` -> :func:`simulate` / :func:`linearize` ->
-:func:`time_constant`.
+The data path: URDF -> :func:`load` (:class:`SloshModel`) -> :func:`simulate` (:class:`History`) or
+:func:`linearize` (:class:`LinearResult`) -> :func:`time_constant` (:class:`TimeConstant`).
+Units are SI throughout; spin rates are given in rpm at this API's edge only.
 """
-from .errors import SloshModelError
-from .urdf import SloshModel, SloshJoint, load_urdf
 from . import models
+from .errors import SloshModelError
+from .fit import fit_time_constant
+from .flatley import flatley_damping, flatley_tau_min
+from .history import History
+from .linear import LinearResult, linearize as _linearize
+from .simulate import simulate
+from .spin import check_rpm, stack_axes
+from .tank import fill_fraction, slug_inertia
+from .timeconst import TimeConstant, time_constant, time_constants
+from .urdf import SloshJoint, SloshModel, load_urdf
+
+__version__ = "0.1.0"
 
 
 def load(model, name=None) -> SloshModel:
@@ -14,4 +25,12 @@ def load(model, name=None) -> SloshModel:
     return load_urdf(p, name=name or p.stem)
 
 
-__all__ = ["SloshModelError", "SloshModel", "SloshJoint", "load", "load_urdf", "models"]
+def linearize(sm: SloshModel, rpm: float = 60.0) -> LinearResult:
+    """Linearisation about steady spin at ``rpm`` (see :mod:`slosh_pin.linear`)."""
+    return _linearize(sm, check_rpm(rpm, f"{sm.source}: "))
+
+
+__all__ = ["SloshModelError", "SloshModel", "SloshJoint", "History", "LinearResult", "TimeConstant",
+           "load", "load_urdf", "models", "simulate", "linearize", "time_constant", "time_constants",
+           "fit_time_constant", "stack_axes", "flatley_damping", "flatley_tau_min", "fill_fraction",
+           "slug_inertia"]
