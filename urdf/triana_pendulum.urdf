@@ -24,17 +24,17 @@ Core body: whatever makes the whole stack at rest match the totals (slosh_pin.bu
     <visual>
       <origin xyz="0 0 0.15" rpy="0 0 0"/>
       <geometry><cylinder radius="0.62" length="0.3"/></geometry>
-      <material name="c601214"><color rgba="0.55 0.55 0.6 1"/></material>
+      <material name="gus"><color rgba="0.55 0.55 0.6 1"/></material>
     </visual>
     <visual>
       <origin xyz="0 0 0.78" rpy="0 0 0"/>
       <geometry><cylinder radius="0.62" length="1.25"/></geometry>
-      <material name="c768415"><color rgba="0.35 0.35 0.38 1"/></material>
+      <material name="srm"><color rgba="0.35 0.35 0.38 1"/></material>
     </visual>
     <visual>
       <origin xyz="0 0 1.45" rpy="0 0 0"/>
       <geometry><cylinder radius="0.8" length="0.9"/></geometry>
-      <material name="c190094"><color rgba="0.85 0.72 0.25 1"/></material>
+      <material name="observatory"><color rgba="0.85 0.72 0.25 1"/></material>
     </visual>
   </link>
   <link name="pendulum">
