@@ -76,6 +76,104 @@ def _timeconst(args) -> int:
     return 0
 
 
+def _sweep(args) -> int:
+    from pathlib import Path
+
+    from .sweep import minimum, parse_values, sweep, write_csv
+    sm = load_base(args)
+    fixed = {}
+    for item in args.set or []:
+        key, sep, value = item.partition("=")
+        if not sep or "." not in key:
+            raise UsageError(f"--set {item!r}: expected JOINT.PARAM=VALUE")
+        vals = value.split(",")
+        if len(vals) == 3:
+            for axis, v in zip("xyz", vals):
+                fixed[f"{key}.{axis}"] = _number(v, f"--set {item!r}")
+        elif len(vals) == 1:
+            fixed[key] = _number(value, f"--set {item!r}")
+        else:
+            raise UsageError(f"--set {item!r}: give one value or x,y,z")
+    if len(args.vary) != len(args.values):
+        raise UsageError("give one --values SPEC for each --vary NAME")
+    if len(args.vary) > 2:
+        raise UsageError("--vary: at most two names (a grid)")
+    vary = {n: parse_values(v) for n, v in zip(args.vary, args.values)}
+    opts = {"duration": args.duration} if args.duration is not None and args.method == "simulate" else {}
+    out = Path(args.out)
+    stem = "sweep_" + "_".join(n.replace(".", "-") for n in vary)
+    csv_path, png_path = out / f"{stem}.csv", out / f"{stem}.png"
+    rows = sweep(sm, vary, rpm=args.rpm, method=args.method, fixed=fixed, workers=args.workers,
+                 dask=args.dask, progress=sys.stderr.isatty(), **opts)
+    out.mkdir(parents=True, exist_ok=True)
+    write_csv(rows, csv_path)
+    _plot_sweep(rows, list(vary), args, png_path, sm.name)
+    failed = [r for r in rows if r["error"]]
+    best = minimum(rows)
+    print(f"wrote {csv_path} and {png_path} ({len(rows)} points, {len(failed)} failed)")
+    if best is not None:
+        where = ", ".join(f"{n} = {best[n]:.6g}" for n in vary)
+        print(f"minimum tau = {best['tau_s']:.6g} s at {where} [{args.method}]")
+    return 0
+
+
+def _number(text: str, where: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise UsageError(f"{where}: {text!r} is not a number") from None
+
+
+def load_base(args):
+    from . import load
+    return load(args.model)
+
+
+def _plot_sweep(rows, names, args, path, model_name) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    log = [str(v).endswith(":log") for v in args.values]
+    if len(names) == 1:
+        x = np.array([r[names[0]] for r in rows])
+        y = np.array([r["tau_s"] for r in rows])
+        ax.plot(x, y, "o-" if len(x) < 30 else "-")
+        if log[0]:
+            ax.set_xscale("log")
+        ax.set(xlabel=names[0], ylabel="nutation time constant, s")
+    else:
+        xs = sorted({r[names[0]] for r in rows})
+        ys = sorted({r[names[1]] for r in rows})
+        z = np.full((len(ys), len(xs)), np.nan)
+        for r in rows:
+            z[ys.index(r[names[1]]), xs.index(r[names[0]])] = r["tau_s"]
+        m = ax.pcolormesh(xs, ys, z, shading="nearest")
+        if len(xs) > 1 and len(ys) > 1:
+            ax.contour(xs, ys, z, colors="k", linewidths=0.6)
+        fig.colorbar(m, ax=ax, label="nutation time constant, s")
+        if log[0]:
+            ax.set_xscale("log")
+        if log[1]:
+            ax.set_yscale("log")
+        ax.set(xlabel=names[0], ylabel=names[1])
+    ax.set_title(f"{model_name}: {args.method}, {args.rpm:g} rpm")
+    ax.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def _paper(args) -> int:
+    from . import paper
+    res = paper.run(args.out, progress=sys.stderr.isatty(), workers=args.workers)
+    for name, p, ours in paper.table_rows(res):
+        print(f"{name:48s} paper {p:>10.6g}   slosh_pin {ours:>10.6g}   {100 * (ours - p) / p:+.2f}%")
+    print(f"wrote {args.out}/report.md and figures")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="slosh-pin", description="Nutation time constants of spinning spacecraft with "
                 "propellant slosh (London 2001), on Pinocchio. " + UNITS)
@@ -85,6 +183,29 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--method", choices=("linear", "simulate", "both"), default="linear")
     t.add_argument("--json", action="store_true", help="one JSON object on stdout")
     t.set_defaults(func=_timeconst)
+
+    w = sub.add_parser("sweep", help="time constant over one or two parameters (CSV + plot)",
+                       description="Sweep rpm or JOINT.PARAM[.AXES] (PARAM stiffness or damping, AXES "
+                       "from xyz, e.g. tank_pivot.stiffness.xy). SPEC: comma list or START:STOP:N[:log]. "
+                       + UNITS)
+    add_model_options(w)
+    w.add_argument("--vary", action="append", required=True, metavar="NAME",
+                   help="rpm or JOINT.PARAM[.AXES]; twice for a grid")
+    w.add_argument("--values", action="append", required=True, metavar="SPEC",
+                   help="values for the matching --vary: 1,2,5 or START:STOP:N[:log]")
+    w.add_argument("--method", choices=("linear", "simulate"), default="linear")
+    w.add_argument("--workers", type=int, default=None, help="local processes (default: all cores)")
+    w.add_argument("--dask", metavar="ADDRESS", default=None,
+                   help="run on a Dask cluster, e.g. tcp://HOST:8786 (pip install 'slosh_pin[distributed]')")
+    w.add_argument("--out", default="out/sweep", help="output folder (default out/sweep)")
+    w.set_defaults(func=_sweep)
+
+    pp = sub.add_parser("paper", help="reproduce London (2001) on the bundled models",
+                        description="Tables 1-2 and Figs. 3-6 of the paper plus tau vs spin rate: PNGs, "
+                        "CSVs and report.md (paper | slosh_pin | difference). " + UNITS)
+    pp.add_argument("--out", default="out/paper", help="output folder (default out/paper)")
+    pp.add_argument("--workers", type=int, default=None, help="local processes for sweeps")
+    pp.set_defaults(func=_paper)
     try:
         from .viz import command as view_command
     except ImportError:  # the viewer is optional at import time; its own errors surface when used
