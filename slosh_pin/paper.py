@@ -224,6 +224,7 @@ def report(res: dict) -> str:
     p = PAPER
     L = [MARKER, "# slosh_pin reproduction of London (2001)", "",
          "All slosh_pin values computed by `slosh-pin paper`; paper values from the paper.", "",
+         "## Summary", "", summary_table(table_rows(res)), "",
          f"Fill fraction (145 kg, 28-in tank, 1000 kg/m^3): paper {p['fill']} | slosh_pin "
          f"{res['fill']:.4f} | {_diff(res['fill'], p['fill'])}", "",
          "## Table 1: Flatley maximum-dissipation slug (Triana)", "",
@@ -316,6 +317,19 @@ def run(out: str | Path, progress: bool = False, workers: int | None = None) -> 
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
     return res
+
+
+def _decimals(paper: float) -> int:
+    text = f"{paper:g}"
+    return len(text.split(".")[1]) + 1 if "." in text else 2
+
+
+def summary_table(rows: list[tuple[str, float, float]]) -> str:
+    """Markdown summary table (the README's): ours to one more decimal than the paper prints."""
+    lines = ["| quantity | paper | slosh_pin | difference |", "|---|---|---|---|"]
+    for name, p, ours in rows:
+        lines.append(f"| {name} | {p:g} | {ours:.{_decimals(p)}f} | {_diff(ours, p)} |")
+    return "\n".join(lines)
 
 
 def table_rows(res: dict) -> list[tuple[str, float, float]]:

@@ -11,9 +11,8 @@ TABLE_2 = {"fuse_prefire": 2164.0, "fuse_burnout": 1065.0, "fuse_separation": 83
 
 
 @pytest.fixture(scope="module")
-def both():
-    """Both methods once per bundled model at 60 rpm (the simulations are the slow part)."""
-    return {n: {r.method: r for r in sp.time_constants(sp.load(n), 60.0, "both")} for n in sp.models.names()}
+def both(bundled_time_constants):
+    return bundled_time_constants
 
 
 @pytest.mark.parametrize("name", sorted(TABLE_2))
