@@ -1,0 +1,238 @@
+"""Send a stage and its frames to a meshcat Visualizer: objects, overlays, camera and one animation.
+
+The stack's visuals are loaded by Pinocchio's ``MeshcatVisualizer.loadViewerModel``; every frame's
+placements come from :class:`slosh_pin.viz.scene.Stage` (Pinocchio forward kinematics and
+``updateGeometryPlacements``) and go into a ``meshcat.animation.Animation`` whose key times are
+playback seconds: (simulated time - t0) / speed. The same calls work on a live meshcat server and on
+:class:`slosh_pin.viz.page.StaticWindow` (self-contained HTML).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..history import History
+from .scene import Frame, Stage, frame_times
+
+ROOT = "slosh"                       # everything of ours lives under /meshcat/slosh
+STACK = f"{ROOT}/stack"              # Pinocchio's visuals: STACK/visuals/<geometry name>
+MOMENTUM = f"{ROOT}/overlays/momentum"
+SPIN_AXIS = f"{ROOT}/overlays/spin_axis"
+TRACE = f"{ROOT}/overlays/trace"
+MOMENTUM_COLOR = 0x22C55E            # green
+SPIN_AXIS_COLOR = 0xE11D48           # red
+TRACE_COLOR = 0xF59E0B               # amber
+FPS = 30.0                           # playback key frames per second (at most)
+TRACE_CHUNKS = 200                   # the trace appears in this many pieces as time goes on
+
+
+@dataclass
+class Shown:
+    """What was sent: playback duration (s), frames, trace tips (m), labels, meshcat paths."""
+    frames: list
+    playback_s: float
+    speed: float
+    strobe: bool
+    exaggerate: float
+    trace: np.ndarray
+    trace_times: np.ndarray
+    geometry_paths: dict
+    title: str
+    legend: list
+    info: dict = field(default_factory=dict)
+
+
+def _rx90() -> np.ndarray:
+    """three.js cylinders run along y: turn them onto z."""
+    t = np.eye(4)
+    t[1:3, 1:3] = [[0.0, -1.0], [1.0, 0.0]]
+    return t
+
+
+def _arrow(vis, path: str, length: float, radius: float, color: int) -> None:
+    """An arrow along the local +z axis from the origin, ``length`` m long."""
+    import meshcat.geometry as mg
+    mat = mg.MeshLambertMaterial(color=color)
+    head = min(0.18 * length, 8 * radius)
+    shaft = np.eye(4)
+    shaft[:3, :] = (_rx90())[:3, :]
+    shaft[2, 3] = 0.5 * (length - head)
+    vis[f"{path}/shaft"].set_object(mg.Cylinder(length - head, radius), mat)
+    vis[f"{path}/shaft"].set_transform(shaft)
+    tip = _rx90()
+    tip[2, 3] = length - 0.5 * head
+    vis[f"{path}/head"].set_object(mg.Cylinder(head, radiusTop=0.0, radiusBottom=2.5 * radius), mat)
+    vis[f"{path}/head"].set_transform(tip)
+
+
+def arrow_pose(origin: np.ndarray, direction: np.ndarray) -> np.ndarray:
+    """4x4 transform putting the local +z axis along unit ``direction`` at ``origin``."""
+    from .scene import _align_z
+    t = np.eye(4)
+    t[:3, :3] = _align_z(direction)
+    t[:3, 3] = origin
+    return t
+
+
+def _camera(vis, target: np.ndarray, distance: float) -> None:
+    """Orbit target at the CM; eye to the side and a little above (meshcat's camera node is y-up)."""
+    tr = np.eye(4)
+    tr[:3, 3] = target
+    vis["/Cameras/default"].set_transform(tr)
+    eye_world = distance * np.array([0.80, -0.55, 0.25])
+    vis["/Cameras/default/rotated/<object>"].set_property(
+        "position", [float(eye_world[0]), float(eye_world[2]), float(-eye_world[1])])
+
+
+def describe(stage: Stage, hist: History, speed: float, strobe: bool, playback_s: float) -> tuple[str, list]:
+    """Page title and legend lines (plain text) saying what is shown and what is exaggerated."""
+    rpm = hist.w * 60.0 / (2.0 * math.pi)
+    n = stage.exaggerate
+    ex = (f"EXAGGERATED: nutation angle and pendulum swing x{n:g} on screen (display only)"
+          if n != 1 else "angles at true scale (no exaggeration)")
+    title = f"slosh_pin: {hist.model} at {rpm:.4g} rpm" + (f" - nutation x{n:g} (exaggerated)" if n != 1 else "")
+    period = 2.0 * math.pi / hist.w
+    spin = (f"stroboscopic: one frame per {'' if speed <= FPS * period else 'few '}spin period "
+            f"({period:.4g} s), so the body spin looks frozen"
+            if strobe else "spin shown at its true rate (aliased when speed is high)")
+    legend = [
+        f"{hist.model}: {hist.source}",
+        f"{rpm:.4g} rpm, {hist.t[-1] - hist.t[0]:.6g} s simulated, played in {playback_s:.3g} s "
+        f"(speed x{speed:.4g})",
+        spin,
+        ex,
+        "green arrow: angular momentum about the CM (inertially fixed)",
+        "red arrow: body spin axis; amber: trace of its tip (the nutation cone)",
+        "black boom: body-fixed marker (shows the spin)",
+    ]
+    return title, legend
+
+
+def show(vis, stage: Stage, hist: History, speed: float | None = None, strobe: bool = False,
+         fps: float = FPS, times: np.ndarray | None = None, loop: bool = True) -> Shown:
+    """Load the stack and overlays into ``vis`` and set the animation; returns what was sent.
+
+    speed: simulated seconds per playback second (None: the run plays in about 30 s, at least x1).
+    times: simulated times of the frames (default :func:`slosh_pin.viz.scene.frame_times`).
+    """
+    import meshcat.animation as ma
+    import meshcat.geometry as mg
+    from pinocchio.visualize import MeshcatVisualizer
+    from pinocchio.visualize.meshcat_visualizer import applyScalingOnHomegeneousTransform
+
+    t0, t1 = float(hist.t[0]), float(hist.t[-1])
+    if speed is None:
+        speed = max(1.0, (t1 - t0) / 30.0)
+    times = frame_times(hist, speed, strobe, fps) if times is None else np.asarray(times, float)
+    frames: list[Frame] = stage.frames(hist, times)
+    playback = (times[-1] - t0) / speed
+
+    pviz = MeshcatVisualizer(stage.model, None, stage.geom, data=stage.data, visual_data=stage.gdata)
+    pviz.initViewer(viewer=vis)
+    pviz.loadViewerModel(rootNodeName=STACK)
+    paths = {o.name: pviz.getViewerNodeName(o, _visual()) for o in stage.geom.geometryObjects}
+    scales = {o.name: o.meshScale for o in stage.geom.geometryObjects}
+
+    vis["/Axes"].set_property("visible", False)
+    radius = 0.012 * stage.length
+    _arrow(vis, MOMENTUM, 1.12 * stage.length, radius, MOMENTUM_COLOR)
+    _arrow(vis, SPIN_AXIS, stage.length, 0.8 * radius, SPIN_AXIS_COLOR)
+
+    tips = stage.trace(hist)
+    nchunks = int(min(TRACE_CHUNKS, max(1, len(tips) - 1)))
+    edges = np.unique(np.linspace(0, len(tips) - 1, nchunks + 1).round().astype(int))
+    chunk_paths = []
+    for c in range(len(edges) - 1):
+        a, b = edges[c], edges[c + 1]
+        pts = tips[a:b + 1].T.astype(np.float32)
+        p = f"{TRACE}/{c:03d}"
+        vis[p].set_object(mg.Line(mg.PointsGeometry(pts), mg.LineBasicMaterial(color=TRACE_COLOR)))
+        vis[p].set_property("visible", bool(b == 0))
+        chunk_paths.append((p, float(hist.t[b])))
+
+    def put(target, fr: Frame):
+        for name, path in paths.items():
+            target[path].set_transform(applyScalingOnHomegeneousTransform(fr.placements[name], scales[name]))
+        target[MOMENTUM].set_transform(arrow_pose(fr.com, fr.momentum))
+        target[SPIN_AXIS].set_transform(arrow_pose(fr.com, fr.spin_axis))
+
+    put(vis, frames[0])  # the still scene, before (or without) the animation
+    anim = ma.Animation(default_framerate=fps)
+    for fr in frames:
+        with anim.at_frame(vis, (fr.t - t0) / speed * fps) as f:
+            put(f, fr)
+    with anim.at_frame(vis, 0) as f:
+        for p, tb in chunk_paths:
+            f[p].set_property("visible", "boolean", bool(tb <= t0))
+    for p, tb in chunk_paths:
+        if tb > t0:
+            with anim.at_frame(vis, (tb - t0) / speed * fps) as f:
+                f[p].set_property("visible", "boolean", True)
+    spin = stage.axes.spin
+    com_ax = float(frames[0].com @ spin)
+    lo, hi = stage.bottom, com_ax + 1.12 * stage.length
+    target = frames[0].com + (0.5 * (lo + hi) - com_ax) * spin
+    _camera(vis, target, 1.45 * max(hi - lo, 2 * stage.radius))
+    vis.set_animation(anim, play=True, repetitions=math.inf if loop else 1)
+
+    title, legend = describe(stage, hist, speed, strobe, playback)
+    return Shown(frames, float(playback), float(speed), bool(strobe), stage.exaggerate, tips,
+                 np.asarray(hist.t, float), paths, title, legend,
+                 {"t0": t0, "fps": fps, "trace_chunks": chunk_paths})
+
+
+HUD = "/Cameras/default/rotated/<object>/slosh_label"  # a child of the camera: stays on screen
+
+
+def text_png(lines: list[str], width: int = 1400, size: int = 30) -> tuple[bytes, float]:
+    """The lines rendered as a PNG (dark text on a translucent white box); returns (png, height/width)."""
+    import io
+    from PIL import Image, ImageDraw, ImageFont
+    try:
+        font = ImageFont.load_default(size=size)
+    except TypeError:  # Pillow < 10.1: the small bitmap font
+        font = ImageFont.load_default()
+    pad, gap = 14, int(0.35 * size)
+    height = 2 * pad + len(lines) * (size + gap)
+    img = Image.new("RGBA", (width, height), (255, 255, 255, 200))
+    draw = ImageDraw.Draw(img)
+    for k, line in enumerate(lines):
+        color = (185, 28, 28, 255) if line.startswith("EXAGGERATED") else (17, 17, 17, 255)
+        draw.text((pad, pad + k * (size + gap)), line, fill=color, font=font)
+    buf = io.BytesIO()
+    img.save(buf, format="PNG")
+    return buf.getvalue(), height / width
+
+
+def hud(vis, lines: list[str]) -> None:
+    """Put the label on screen in meshcat's own page (live mode): a textured card in front of the
+    camera, parented to it, at the top of a 75-degree field of view."""
+    import meshcat.geometry as mg
+    png, aspect = text_png(lines)
+    w = 1.0
+    h = w * aspect
+    tex = mg.ImageTexture(mg.PngImage(png))
+    mat = mg.MeshBasicMaterial(map=tex, transparent=True, opacity=1.0, depthTest=False, side=0)
+    vis[HUD].set_object(mg.Box([w, h, 1e-4]), mat)
+    t = np.eye(4)
+    t[:3, 3] = [0.0, math.tan(math.radians(37.5)) - 0.5 * h - 0.02, -1.0]
+    vis[HUD].set_transform(t)
+
+
+def _visual():
+    import pinocchio as pin
+    return pin.GeometryType.VISUAL
+
+
+def readout(hist: History, speed: float, max_points: int = 2000) -> dict:
+    """Data for the page's live readout: t0 (s), speed, and (decimated) time (s) and true nutation
+    (deg) of the run."""
+    k = max(1, int(math.ceil(len(hist.t) / max_points)))
+    idx = np.arange(0, len(hist.t), k)
+    if idx[-1] != len(hist.t) - 1:
+        idx = np.append(idx, len(hist.t) - 1)
+    return {"t0": float(hist.t[0]), "speed": float(speed),
+            "t": [round(float(x), 6) for x in hist.t[idx]],
+            "nutation_deg": [round(float(x), 6) for x in np.degrees(hist.nutation[idx])]}

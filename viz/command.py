@@ -1,0 +1,219 @@
+"""``slosh-pin view MODEL``: animate the coning stack in meshcat, live or as one self-contained HTML file.
+
+Registered by :mod:`slosh_pin.cli` (which adds MODEL, --rpm, --set, --nutation-deg, --duration).
+Bad input raises :class:`slosh_pin.SloshModelError` (exit 2, one line).
+"""
+from __future__ import annotations
+
+import math
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import SloshModelError
+
+#: Samples recorded per spin period when the viewer runs the simulation itself.
+SAMPLES_PER_SPIN = 8
+#: Default simulated time: this many linear time constants, clipped to DURATION_RANGE (s).
+DURATION_TAUS = 3.0
+DURATION_RANGE = (60.0, 3000.0)
+
+
+def add_arguments(p) -> None:
+    """The view subcommand's own options."""
+    g = p.add_argument_group("output (default: live, in a meshcat server started here)")
+    g.add_argument("--html", metavar="FILE",
+                   help="write one self-contained HTML page (works offline, no server) instead of "
+                        "showing it live; refuses to replace a file it did not write unless --force")
+    g.add_argument("--force", action="store_true", help="with --html: replace FILE whatever it is")
+    g.add_argument("--zmq-url", metavar="URL",
+                   help="send to this running meshcat server (e.g. tcp://127.0.0.1:6000, as printed by "
+                        "meshcat-server) instead of starting one")
+    g.add_argument("--open", action="store_true", help="open the page in the default web browser")
+    a = p.add_argument_group("animation")
+    a.add_argument("--history", metavar="FILE",
+                   help="replay a history saved by History.save (.npz) instead of simulating "
+                        "(--rpm, --set, --nutation-deg are then not used; --duration trims)")
+    a.add_argument("--speed", type=float, default=None,
+                   help="simulated seconds per second of playback (default: the run plays in ~30 s)")
+    a.add_argument("--strobe", action="store_true",
+                   help="one frame per spin period: the spin looks frozen and the cone is readable")
+    a.add_argument("--exaggerate", type=float, default=1.0, metavar="N",
+                   help="magnify the nutation angle and pendulum swing N times on screen (labelled; "
+                        "default 1)")
+
+
+def default_duration(sm, w: float) -> float:
+    """DURATION_TAUS linear time constants (s), clipped to DURATION_RANGE; the range's low end when the
+    linearisation has no nutation time constant."""
+    from ..linear import linearize
+    try:
+        tau = abs(float(linearize(sm, w).tau_s))
+    except SloshModelError:
+        return DURATION_RANGE[0]
+    if not math.isfinite(tau):
+        return DURATION_RANGE[1]
+    return float(np.clip(DURATION_TAUS * tau, *DURATION_RANGE))
+
+
+def simulate_for_view(sm, rpm: float, nutation_deg: float, duration: float | None,
+                      progress: bool = False):
+    """Simulate with samples exactly SAMPLES_PER_SPIN per spin period (the integrator step is the
+    default step shortened to divide the period), so strobe frames are true states."""
+    from ..simulate import default_step, simulate
+    from ..spin import check_rpm
+    w = check_rpm(rpm, f"{sm.source}: ")
+    period = 2.0 * math.pi / w
+    h = default_step(sm, w)
+    n = SAMPLES_PER_SPIN * int(math.ceil(period / (SAMPLES_PER_SPIN * h)))
+    if duration is None:
+        duration = default_duration(sm, w)
+    return simulate(sm, rpm, nutation_deg=nutation_deg, duration=duration, dt=period / n,
+                    samples_per_spin=SAMPLES_PER_SPIN, stop_growth=None, progress=progress)
+
+
+def load_history(path: str, duration: float | None):
+    from ..history import History
+    p = Path(path)
+    if not p.is_file():
+        raise SloshModelError(f"--history {path}: no such file")
+    hist = History.load(p)
+    if duration is not None:
+        if not (math.isfinite(duration) and duration > 0):
+            raise SloshModelError(f"--duration {duration!r}: must be finite and > 0 s")
+        keep = hist.t <= hist.t[0] + duration + 1e-9
+        for name in ("t", "nutation", "spin_rate", "energy", "momentum", "linear_momentum",
+                     "joint_angles", "joint_rates", "q", "v"):
+            setattr(hist, name, getattr(hist, name)[keep])
+    return hist
+
+
+def check_output(path: str, force: bool, inputs: list[str]) -> Path:
+    """The --html target: refuse directories, missing parents, our own inputs, and (without --force)
+    any existing file this tool did not write."""
+    from .page import is_ours
+    p = Path(path)
+    if p.is_dir():
+        raise SloshModelError(f"--html {path}: is a directory (give a file name, e.g. {p / 'view.html'})")
+    if not p.parent.is_dir():
+        raise SloshModelError(f"--html {path}: directory {p.parent} does not exist")
+    for src in inputs:
+        if src and p.exists() and Path(src).exists() and p.resolve() == Path(src).resolve():
+            raise SloshModelError(f"--html {path}: is an input of this command, refusing to overwrite it")
+    if p.exists() and not force and not is_ours(p):
+        raise SloshModelError(f"--html {path}: exists and was not written by slosh-pin view; "
+                              "refusing to overwrite it (use --force, or another name)")
+    return p
+
+
+def probe_server(url: str, timeout: float = 3.0) -> str:
+    """Ask the meshcat server at ``url`` for its web URL; SloshModelError when nobody answers."""
+    import zmq
+    if not (url.startswith("tcp://") or url.startswith("ipc://")):
+        raise SloshModelError(f"--zmq-url {url!r}: expected tcp://HOST:PORT or ipc://PATH")
+    ctx = zmq.Context.instance()
+    sock = ctx.socket(zmq.REQ)
+    sock.setsockopt(zmq.LINGER, 0)
+    sock.setsockopt(zmq.RCVTIMEO, int(timeout * 1000))
+    sock.setsockopt(zmq.SNDTIMEO, int(timeout * 1000))
+    try:
+        sock.connect(url)
+        sock.send(b"url")
+        return sock.recv().decode("utf-8")
+    except zmq.ZMQError as e:
+        raise SloshModelError(f"--zmq-url {url}: no meshcat server answered within {timeout:g} s ({e}); "
+                              "start one with meshcat-server") from None
+    finally:
+        sock.close()
+
+
+def _check_number(name: str, value, low: float, strict: bool = True) -> None:
+    if value is None:
+        return
+    ok = math.isfinite(value) and (value > low if strict else value >= low)
+    if not ok:
+        raise SloshModelError(f"{name} {value!r}: must be finite and {'>' if strict else '>='} {low:g}")
+
+
+def build(args, vis, progress: bool = False):
+    """Model, history and stage from the arguments, shown in ``vis``; returns (stage, hist, shown)."""
+    from ..cli import model_from_args
+    from . import animate
+    from .scene import Stage
+    _check_number("--speed", args.speed, 0.0)
+    _check_number("--exaggerate", args.exaggerate, 1.0, strict=False)
+    sm = model_from_args(args)
+    if args.history:
+        hist = load_history(args.history, args.duration)
+        used = [f for f, d in (("--rpm", 60.0), ("--nutation-deg", 1.0)) if getattr(args, f[2:].replace("-", "_")) != d]
+        if used or args.set:
+            print(f"slosh-pin view: replaying {args.history}: {', '.join(used + (['--set'] if args.set else []))} "
+                  "not used", file=sys.stderr)
+    else:
+        if args.duration is not None:
+            _check_number("--duration", args.duration, 0.0)
+        hist = simulate_for_view(sm, args.rpm, args.nutation_deg, args.duration, progress)
+    stage = Stage(sm, exaggerate=args.exaggerate)
+    shown = animate.show(vis, stage, hist, speed=args.speed, strobe=args.strobe)
+    return stage, hist, shown
+
+
+def summary(shown) -> str:
+    ex = f", nutation shown x{shown.exaggerate:g}" if shown.exaggerate != 1 else ""
+    return (f"{len(shown.frames)} frames, {shown.playback_s:.3g} s of playback at speed x{shown.speed:.4g}"
+            f"{', stroboscopic' if shown.strobe else ''}{ex}")
+
+
+def run(args) -> int:
+    """Entry point of ``slosh-pin view``."""
+    import meshcat
+    from . import animate
+    from .page import StaticWindow
+    progress = sys.stderr.isatty()
+    if args.html:
+        out = check_output(args.html, args.force, [args.model, args.history])
+        window = StaticWindow()
+        vis = meshcat.Visualizer(window=window)
+        _, hist, shown = build(args, vis, progress)
+        window.title, window.legend = shown.title, shown.legend
+        window.readout = animate.readout(hist, shown.speed)
+        text = vis.static_html()
+        tmp = out.with_name(f".{out.name}.tmp{os.getpid()}")
+        tmp.write_text(text, encoding="utf-8")
+        os.replace(tmp, out)
+        print(f"wrote {out} ({len(text) / 1e6:.2f} MB): {shown.title}; {summary(shown)}")
+        if args.open:
+            import webbrowser
+            webbrowser.open(out.resolve().as_uri())
+        return 0
+
+    if args.zmq_url:
+        web = probe_server(args.zmq_url)
+        vis = meshcat.Visualizer(zmq_url=args.zmq_url)
+        owner = False
+    else:
+        vis = meshcat.Visualizer()
+        web = vis.url()
+        owner = True
+    vis[animate.ROOT].delete()
+    vis[animate.HUD].delete()
+    _, hist, shown = build(args, vis, progress)
+    animate.hud(vis, [shown.title] + [ln for ln in shown.legend if ln.startswith("EXAGGERATED")]
+                + [shown.legend[1], shown.legend[2]])
+    print(f"{shown.title}; {summary(shown)}")
+    for line in shown.legend:
+        print(f"  {line}")
+    print(f"open {web}")
+    if args.open:
+        vis.open()
+    if owner:  # the server is our child process: keep it (and the scene) alive until interrupted
+        print("serving; press Ctrl+C to stop", flush=True)
+        try:
+            while True:
+                time.sleep(3600)
+        except KeyboardInterrupt:
+            return 0
+    return 0
