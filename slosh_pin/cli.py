@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 
 from .errors import SloshModelError
@@ -105,9 +106,19 @@ def _sweep(args) -> int:
     csv_path, png_path = out / f"{stem}.csv", out / f"{stem}.png"
     rows = sweep(sm, vary, rpm=args.rpm, method=args.method, fixed=fixed, workers=args.workers,
                  dask=args.dask, progress=sys.stderr.isatty(), **opts)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {out}: exists and is not a directory")
     out.mkdir(parents=True, exist_ok=True)
-    write_csv(rows, csv_path)
-    _plot_sweep(rows, list(vary), args, png_path, sm.name)
+    # write beside the targets, then rename: an interrupted run leaves no half-written CSV or PNG
+    tmp_csv, tmp_png = out / f".{stem}.csv.tmp", out / f".{stem}.tmp.png"
+    try:
+        write_csv(rows, tmp_csv)
+        _plot_sweep(rows, list(vary), args, tmp_png, sm.name)
+        os.replace(tmp_csv, csv_path)
+        os.replace(tmp_png, png_path)
+    finally:
+        for t in (tmp_csv, tmp_png):
+            t.unlink(missing_ok=True)
     failed = [r for r in rows if r["error"]]
     best = minimum(rows)
     print(f"wrote {csv_path} and {png_path} ({len(rows)} points, {len(failed)} failed)")

@@ -209,30 +209,38 @@ def _run(jobs, workers, dask, progress, reloadable, sm) -> list[dict]:
             bar.close()
 
 
-def _run_pool(jobs, n, bar, retry: bool = True) -> list[dict]:
+def _run_pool(jobs, n, bar, fn=None) -> list[dict]:
+    """Run jobs on ``n`` local processes; ``fn(jobs) -> results`` per chunk (default :func:`_chunk`).
+
+    A worker that dies breaks the pool and every chunk in flight with it: the finished points are
+    kept, and each lost point is rerun alone in a fresh process, so only a point that itself kills
+    its worker is reported as failed ("worker process died").
+    """
+    fn = fn or _chunk
     out: list[dict | None] = [None] * len(jobs)
-    broken = []
+    lost = []
     chunks = max(1, len(jobs) // (4 * n))
     with ProcessPoolExecutor(max_workers=n) as ex:
         futs = {}
         for start in range(0, len(jobs), chunks):
             idx = list(range(start, min(start + chunks, len(jobs))))
-            futs[ex.submit(_chunk, [jobs[i] for i in idx])] = idx
+            futs[ex.submit(fn, [jobs[i] for i in idx])] = idx
         for f in as_completed(futs):
             idx = futs[f]
             try:
                 for i, res in zip(idx, f.result()):
                     out[i] = res
             except BrokenProcessPool:
-                broken.extend(idx)
+                lost.extend(idx)
+                continue
             bar and bar.update(len(idx))
-    if broken:
-        # a worker died: the other points are kept; retry the lost ones once, one per process
-        again = _run_pool([jobs[i] for i in broken], n, None, retry=False) if retry else [
-            {"tau_s": math.nan, "frequency_rad_s": math.nan, "error": "worker process died"}
-            for _ in broken]
-        for i, res in zip(broken, again):
-            out[i] = res
+    for i in sorted(lost):
+        with ProcessPoolExecutor(max_workers=1) as ex:
+            try:
+                out[i] = ex.submit(fn, [jobs[i]]).result()[0]
+            except BrokenProcessPool:
+                out[i] = {"tau_s": math.nan, "frequency_rad_s": math.nan, "error": "worker process died"}
+        bar and bar.update()
     return out  # type: ignore[return-value]
 
 
@@ -240,7 +248,9 @@ def _chunk(jobs) -> list[dict]:
     return [_safe_point(*j) for j in jobs]
 
 
-def _run_dask(jobs, address, bar) -> list[dict]:
+def _run_dask(jobs, address, bar, fn=None) -> list[dict]:
+    """Run jobs on a Dask cluster, one task per point (``fn(*job)``, default :func:`_safe_point`)."""
+    fn = fn or _safe_point
     try:
         from distributed import Client, as_completed as dask_completed
     except ImportError:
@@ -250,7 +260,7 @@ def _run_dask(jobs, address, bar) -> list[dict]:
     except Exception as e:
         raise SloshModelError(f"--dask {address}: cannot connect to the scheduler ({e})") from None
     try:
-        futs = [client.submit(_safe_point, *j, pure=False) for j in jobs]
+        futs = [client.submit(fn, *j, pure=False) for j in jobs]
         index = {f.key: i for i, f in enumerate(futs)}
         out: list[dict | None] = [None] * len(jobs)
         for f in dask_completed(futs):
