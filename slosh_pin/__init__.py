@@ -12,6 +12,7 @@ from .history import History
 from .linear import LinearResult, linearize as _linearize
 from .simulate import simulate
 from .spin import check_rpm, stack_axes
+from .sweep import sweep
 from .tank import fill_fraction, slug_inertia
 from .timeconst import TimeConstant, time_constant, time_constants
 from .urdf import SloshJoint, SloshModel, load_urdf
@@ -31,6 +32,6 @@ def linearize(sm: SloshModel, rpm: float = 60.0) -> LinearResult:
 
 
 __all__ = ["SloshModelError", "SloshModel", "SloshJoint", "History", "LinearResult", "TimeConstant",
-           "load", "load_urdf", "models", "simulate", "linearize", "time_constant", "time_constants",
+           "load", "load_urdf", "models", "simulate", "sweep", "linearize", "time_constant", "time_constants",
            "fit_time_constant", "stack_axes", "flatley_damping", "flatley_tau_min", "fill_fraction",
            "slug_inertia"]
