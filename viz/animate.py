@@ -81,7 +81,7 @@ def _camera(vis, target: np.ndarray, distance: float) -> None:
     tr = np.eye(4)
     tr[:3, 3] = target
     vis["/Cameras/default"].set_transform(tr)
-    eye_world = distance * np.array([0.80, -0.55, 0.25])
+    eye_world = distance * np.array([0.75, -0.50, 0.50])
     vis["/Cameras/default/rotated/<object>"].set_property(
         "position", [float(eye_world[0]), float(eye_world[2]), float(-eye_world[1])])
 
@@ -135,7 +135,8 @@ def show(vis, stage: Stage, hist: History, speed: float | None = None, strobe: b
     paths = {o.name: pviz.getViewerNodeName(o, _visual()) for o in stage.geom.geometryObjects}
     scales = {o.name: o.meshScale for o in stage.geom.geometryObjects}
 
-    vis["/Axes"].set_property("visible", False)
+    vis["/Axes"].set_property("visible", False)  # free space: no floor, no world axes (meshcat's
+    vis["/Grid"].set_property("visible", False)  # controls can turn them back on)
     radius = 0.012 * stage.length
     _arrow(vis, MOMENTUM, 1.12 * stage.length, radius, MOMENTUM_COLOR)
     _arrow(vis, SPIN_AXIS, stage.length, 0.8 * radius, SPIN_AXIS_COLOR)

@@ -211,6 +211,12 @@ def run(args) -> int:
         vis.open()
     if owner:  # the server is our child process: keep it (and the scene) alive until interrupted
         print("serving; press Ctrl+C to stop", flush=True)
+        import signal
+
+        def stop(signum, frame):  # TERM/HUP too: exit normally so meshcat's atexit ends its server
+            raise KeyboardInterrupt
+        for sig in (signal.SIGTERM, signal.SIGHUP):
+            signal.signal(sig, stop)
         try:
             while True:
                 time.sleep(3600)

@@ -331,8 +331,9 @@ class Stage:
         names = tuple(j.name for j in self.sm.slosh)
         if tuple(hist.joint_names) != names:
             raise SloshModelError(
-                f"history of {hist.model!r}: slosh joints {list(hist.joint_names)} differ from model "
-                f"{self.sm.name!r}'s {list(names)}")
+                f"history of {hist.model!r} ({hist.source}): slosh joints {list(hist.joint_names)}, model "
+                f"{self.sm.name!r} ({self.sm.source}) has {list(names)}: replay it with the model it was "
+                "made with")
 
     def display_q(self, q: np.ndarray) -> np.ndarray:
         """q with each pendulum's swing magnified by the exaggeration factor."""
