@@ -49,9 +49,38 @@ def tableau(name: str) -> Tableau:
     return TABLEAUS[name]()
 
 
+def dexp_inverse_generic(model: pin.Model, q: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Jr(u)^-1 v with Jr = ``pin.dIntegrate(model, q, u, ARG1)``: any joint types (reference path)."""
+    return np.linalg.solve(pin.dIntegrate(model, q, u, pin.ArgumentPosition.ARG1), v)
+
+
+class LieChart:
+    """Jr(u)^-1 v block by block for a free-flyer root with spherical joints (the slosh_pin models):
+    ``pin.Jlog6(pin.exp6(u_base))`` for the base and one vectorised SO(3) formula for all joints,
+    instead of a dense solve. Equal to :func:`dexp_inverse_generic` to round-off (tested)."""
+
+    def __init__(self, model: pin.Model):
+        kinds = [model.joints[i].shortname() for i in range(1, model.njoints)]
+        if not kinds or kinds[0] != "JointModelFreeFlyer" or any(k != "JointModelSpherical" for k in kinds[1:]):
+            raise ValueError(f"LieChart needs a free-flyer root and spherical joints, got {kinds}")
+        self.n = len(kinds) - 1
+
+    def __call__(self, model: pin.Model, q: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        from .pivot import VECTORISE_FROM, jr_inv_apply
+        out = np.empty_like(v)
+        out[:6] = pin.Jlog6(pin.exp6(u[:6])) @ v[:6]
+        if self.n >= VECTORISE_FROM:
+            out[6:] = jr_inv_apply(u[6:].reshape(-1, 3), v[6:].reshape(-1, 3)).ravel()
+        else:
+            for i in range(6, len(v), 3):
+                out[i:i + 3] = pin.Jlog3(pin.exp3(u[i:i + 3])) @ v[i:i + 3]
+        return out
+
+
 def rkmk_step(model: pin.Model, accel, q: np.ndarray, v: np.ndarray, h: float,
-              tab: Tableau) -> tuple[np.ndarray, np.ndarray]:
-    """One RKMK step of size ``h`` s; ``accel(q, v)`` returns dv/dt."""
+              tab: Tableau, dexpinv=dexp_inverse_generic) -> tuple[np.ndarray, np.ndarray]:
+    """One RKMK step of size ``h`` s; ``accel(q, v)`` returns dv/dt; ``dexpinv(model, q, u, v)``
+    returns Jr(u)^-1 v (default: the dense, any-joint form)."""
     s = len(tab.b)
     ku = np.empty((s, model.nv))
     kv = np.empty((s, model.nv))
@@ -65,5 +94,5 @@ def rkmk_step(model: pin.Model, accel, q: np.ndarray, v: np.ndarray, h: float,
             vi = v + h * (tab.a[i, :i] @ kv[:i])
             qi = pin.integrate(model, q, u)
         kv[i] = accel(qi, vi)
-        ku[i] = vi if u is None else np.linalg.solve(pin.dIntegrate(model, q, u, pin.ArgumentPosition.ARG1), vi)
+        ku[i] = vi if u is None else dexpinv(model, q, u, vi)
     return pin.integrate(model, q, h * (tab.b @ ku)), v + h * (tab.b @ kv)

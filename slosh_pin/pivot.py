@@ -21,11 +21,16 @@ from .urdf import SloshModel
 
 @dataclass(frozen=True)
 class Pivots:
-    """All slosh joints' indices and parameters as arrays: K, C are (n, 3) in N m/rad, N m s/rad."""
+    """All slosh joints' indices and parameters as arrays: K, C are (n, 3) in N m/rad, N m s/rad.
+
+    quat_index (n, 4) and rate_index (n, 3) gather every joint's quaternion and rate from q and v in
+    one step (the vectorised torque path)."""
     idx_q: np.ndarray
     idx_v: np.ndarray
     stiffness: np.ndarray
     damping: np.ndarray
+    quat_index: np.ndarray
+    rate_index: np.ndarray
 
     @property
     def n(self) -> int:
@@ -33,10 +38,52 @@ class Pivots:
 
 
 def pivots_of(sm: SloshModel) -> Pivots:
-    return Pivots(np.array([j.idx_q for j in sm.slosh], dtype=int),
-                  np.array([j.idx_v for j in sm.slosh], dtype=int),
+    iq = np.array([j.idx_q for j in sm.slosh], dtype=int)
+    iv = np.array([j.idx_v for j in sm.slosh], dtype=int)
+    return Pivots(iq, iv,
                   np.array([j.stiffness for j in sm.slosh], dtype=float).reshape(-1, 3),
-                  np.array([j.damping for j in sm.slosh], dtype=float).reshape(-1, 3))
+                  np.array([j.damping for j in sm.slosh], dtype=float).reshape(-1, 3),
+                  (iq[:, None] + np.arange(4)).reshape(-1, 4), (iv[:, None] + np.arange(3)).reshape(-1, 3))
+
+
+def _series_ok(theta: np.ndarray) -> np.ndarray:
+    return theta < 1e-4
+
+
+def cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross products of (n, 3) arrays (np.cross costs ~40 us per call on small arrays)."""
+    a0, a1, a2 = a[:, 0], a[:, 1], a[:, 2]
+    b0, b1, b2 = b[:, 0], b[:, 1], b[:, 2]
+    out = np.empty_like(a)
+    out[:, 0] = a1 * b2 - a2 * b1
+    out[:, 1] = a2 * b0 - a0 * b2
+    out[:, 2] = a0 * b1 - a1 * b0
+    return out
+
+
+def quaternion_logs(quats: np.ndarray) -> np.ndarray:
+    """(n, 3) rotation vectors of (n, 4) quaternions (x, y, z, w), angle in [0, pi]: the vectorised
+    equivalent of ``pin.log3`` (tests/test_pivot.py checks them equal to 1e-13)."""
+    quats = quats / np.linalg.norm(quats, axis=1, keepdims=True)
+    quats = np.where(quats[:, 3:4] < 0, -quats, quats)  # q and -q: the same rotation, shortest angle
+    xyz, w = quats[:, :3], quats[:, 3]
+    s = np.linalg.norm(xyz, axis=1)
+    small = s < 1e-8
+    # 2 atan2(s, w) / s, with its limit 2 / w (1 + s^2/(3 w^2)...) near the identity
+    factor = np.where(small, 2.0 / w, 2.0 * np.arctan2(s, w) / np.where(small, 1.0, s))
+    return factor[:, None] * xyz
+
+
+def jr_inv_apply(theta: np.ndarray, y: np.ndarray, transpose: bool = False) -> np.ndarray:
+    """Rows of Jr(theta)^-1 y (or Jr^-T y), Jr^-1 = I + [theta]x / 2 + c(theta) [theta]x^2 with
+    c = 1/t^2 - (1 + cos t) / (2 t sin t): ``pin.Jlog3(pin.exp3(theta))`` for every row at once."""
+    t = np.linalg.norm(theta, axis=1)
+    small = _series_ok(t)
+    ts = np.where(small, 1.0, t)
+    c = np.where(small, 1.0 / 12.0 + t * t / 720.0, 1.0 / ts**2 - (1.0 + np.cos(ts)) / (2.0 * ts * np.sin(ts)))
+    cross = cross_rows(theta, y)
+    half = -0.5 if transpose else 0.5
+    return y + half * cross + c[:, None] * cross_rows(theta, cross)
 
 
 def joint_rotation(q: np.ndarray, iq: int) -> np.ndarray:
@@ -46,7 +93,7 @@ def joint_rotation(q: np.ndarray, iq: int) -> np.ndarray:
 
 def rotation_vectors(pv: Pivots, q: np.ndarray) -> np.ndarray:
     """(n, 3) rotation vectors theta = log(R) of every slosh joint (rad)."""
-    return np.array([pin.log3(joint_rotation(q, iq)) for iq in pv.idx_q]).reshape(-1, 3)
+    return quaternion_logs(q[pv.quat_index]) if pv.n else np.zeros((0, 3))
 
 
 def spring_energy(pv: Pivots, q: np.ndarray) -> float:
@@ -55,8 +102,28 @@ def spring_energy(pv: Pivots, q: np.ndarray) -> float:
     return 0.5 * float(np.sum(pv.stiffness * th * th))
 
 
+#: Below this many slosh joints the per-joint Pinocchio calls are cheaper than numpy's per-call
+#: overhead on tiny arrays; from it on, one vectorised step for all joints (benchmarks/ measures both).
+VECTORISE_FROM = 6
+
+
 def pivot_torque(pv: Pivots, q: np.ndarray, v: np.ndarray, nv: int) -> np.ndarray:
-    """Generalised force vector (nv,) of all pivot springs and dampers; zero on the free-flyer."""
+    """Generalised force vector (nv,) of all pivot springs and dampers; zero on the free-flyer.
+
+    All joints in one vectorised step when there are many; :func:`pivot_torque_reference` (the
+    per-joint ``pin.log3`` / ``pin.Jlog3`` form) otherwise. Both agree to round-off (tested)."""
+    if pv.n < VECTORISE_FROM:
+        return pivot_torque_reference(pv, q, v, nv)
+    tau = np.zeros(nv)
+    if pv.n:
+        theta = quaternion_logs(q[pv.quat_index])
+        spring = jr_inv_apply(theta, pv.stiffness * theta, transpose=True)
+        tau[pv.rate_index] = -spring - pv.damping * v[pv.rate_index]
+    return tau
+
+
+def pivot_torque_reference(pv: Pivots, q: np.ndarray, v: np.ndarray, nv: int) -> np.ndarray:
+    """The straightforward per-joint form of :func:`pivot_torque` with ``pin.log3`` / ``pin.Jlog3``."""
     tau = np.zeros(nv)
     for iq, iv, k, c in zip(pv.idx_q, pv.idx_v, pv.stiffness, pv.damping):
         rot = joint_rotation(q, iq)

@@ -1,0 +1,85 @@
+"""The lean paths equal the straightforward ones: vectorised pivot torques vs per-joint Pinocchio,
+the blockwise Lie chart vs the dense dIntegrate solve; and the spring is the gradient of its energy."""
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import slosh_pin as sp
+from slosh_pin import builder
+from slosh_pin.integrate import LieChart, dexp_inverse_generic
+from slosh_pin.pivot import (jr_inv_apply, pivot_torque, pivot_torque_reference, pivots_of,
+                             quaternion_logs, spring_energy)
+
+
+@pytest.fixture(scope="module")
+def many_tanks(tmp_path_factory):
+    tanks = [builder.Pendulum(f"p{i}", f"b{i}", (0, 0, 0.1 * i), (0, 0, -0.1), 1.0, (0, 0, 0.01),
+                              (50 + i, 40, 3.0 * i), (1, 2, 0.5)) for i in range(12)]
+    core = builder.core_for_totals("core", 3000, (0, 0, 0.5), (1800, 1800, 600), tanks)
+    path = tmp_path_factory.mktemp("m") / "twelve.urdf"
+    path.write_text(builder.write_urdf("twelve", core, tanks))
+    return sp.load(path)
+
+
+def _random_states(sm, n, seed):
+    rng = np.random.default_rng(seed)
+    m = sm.model
+    for k in range(n):
+        q = pin.randomConfiguration(m, -np.ones(m.nq), np.ones(m.nq))
+        if k % 2:  # small and tiny joint angles too, either quaternion sign
+            for j in sm.slosh:
+                th = rng.normal(size=3) * 10.0 ** rng.uniform(-10, -1)
+                q[j.idx_q:j.idx_q + 4] = pin.Quaternion(pin.exp3(th)).coeffs() * rng.choice([-1, 1])
+        yield q, rng.normal(size=m.nv)
+
+
+def test_vectorised_torque_equals_per_joint(many_tanks):
+    pv = pivots_of(many_tanks)
+    for q, v in _random_states(many_tanks, 200, 0):
+        a = pivot_torque(pv, q, v, many_tanks.model.nv)
+        b = pivot_torque_reference(pv, q, v, many_tanks.model.nv)
+        assert np.abs(a - b).max() <= 1e-9 * max(1.0, np.abs(b).max())
+
+
+def test_quaternion_log_equals_pin_log3():
+    rng = np.random.default_rng(1)
+    for _ in range(500):
+        th = rng.normal(size=3)
+        th *= rng.uniform(1e-9, 3.1) / np.linalg.norm(th)
+        quat = pin.Quaternion(pin.exp3(th)).coeffs() * rng.choice([-1, 1])
+        assert quaternion_logs(quat[None, :])[0] == pytest.approx(th, abs=1e-12)
+
+
+def test_jr_inverse_equals_pin_jlog3():
+    rng = np.random.default_rng(2)
+    for _ in range(300):
+        th, y = rng.normal(size=3) * rng.uniform(1e-7, 1.0), rng.normal(size=3)
+        jl = pin.Jlog3(pin.exp3(th))
+        assert jr_inv_apply(th[None], y[None])[0] == pytest.approx(jl @ y, abs=1e-13)
+        assert jr_inv_apply(th[None], y[None], transpose=True)[0] == pytest.approx(jl.T @ y, abs=1e-13)
+
+
+@pytest.mark.parametrize("which", ["triana_pendulum", "many"])
+def test_lie_chart_equals_dense_solve(which, many_tanks):
+    sm = sp.load("triana_pendulum") if which == "triana_pendulum" else many_tanks
+    chart = LieChart(sm.model)
+    rng = np.random.default_rng(3)
+    for q, v in _random_states(sm, 50, 4):
+        u = rng.normal(size=sm.model.nv) * 0.5
+        assert chart(sm.model, q, u, v) == pytest.approx(dexp_inverse_generic(sm.model, q, u, v), abs=1e-12)
+
+
+def test_spring_is_gradient_of_its_energy(many_tanks):
+    """tau_spring = -dV/du along the joint tangent (Lie-group derivative): the spring is conservative,
+    also for anisotropic K (which the paper's plain -K theta is not, at second order)."""
+    sm = many_tanks.with_joint_params({j.name: {"damping": 0.0} for j in many_tanks.slosh})
+    pv = pivots_of(sm)
+    for q, _ in _random_states(sm, 10, 5):
+        tau = pivot_torque(pv, q, np.zeros(sm.model.nv), sm.model.nv)
+        eps = 1e-6
+        for i in range(6, sm.model.nv, 5):
+            e = np.zeros(sm.model.nv)
+            e[i] = eps
+            dv = (spring_energy(pv, pin.integrate(sm.model, q, e)) -
+                  spring_energy(pv, pin.integrate(sm.model, q, -e))) / (2 * eps)
+            assert -dv == pytest.approx(tau[i], abs=1e-6 * max(1.0, abs(tau[i])))
