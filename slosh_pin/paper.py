@@ -126,12 +126,12 @@ def compute(out: Path, progress: bool = False, workers: int | None = None) -> di
     plt.close(fig)
 
     # Fig. 5: tau vs pivot damping (linear), minimum; a few simulate points as a check
-    rows = sweep(pend, {"tank_pivot.damping": "0.5:100:200:log"}, workers=workers)
+    rows = sweep(pend, {"tank_pivot.damping": "0.5:100:200:log"}, workers=workers, progress=progress)
     write_csv(rows, out / "fig5_damping.csv")
     mn = minimum(rows)
     c_min = mn["tank_pivot.damping"]
     sim_pts = sweep(pend, {"tank_pivot.damping": [1.0, 4.569, c_min, 40.0]}, method="simulate",
-                    workers=workers, duration=400.0)
+                    workers=workers, duration=400.0, progress=progress)
     write_csv(sim_pts, out / "fig5_damping_simulate.csv")
     res["fig5"] = {"min_tau": mn["tau_s"], "c_at_min": c_min,
                    "simulate_at_min": sim_pts[2]["tau_s"]}
@@ -154,9 +154,9 @@ def compute(out: Path, progress: bool = False, workers: int | None = None) -> di
         no_swirl = _variant(Path(td), "pendulum_small_spin_inertia", builder.triana_pendulum(pendulum_spin=1e-6))
         ks = "5:200:60:log"
         curves = {
-            "3-DOF (nominal)": sweep(pend, {"tank_pivot.stiffness.xy": ks}, workers=workers),
+            "3-DOF (nominal)": sweep(pend, {"tank_pivot.stiffness.xy": ks}, workers=workers, progress=progress),
             "swirl locked (k_z = 1e4 N m/rad)": sweep(pend, {"tank_pivot.stiffness.xy": ks},
-                                                      fixed={"tank_pivot.stiffness.z": 1e4}, workers=workers),
+                                                      fixed={"tank_pivot.stiffness.z": 1e4}, workers=workers, progress=progress),
             "pendulum spin inertia ~ 0": sweep(no_swirl, {"tank_pivot.stiffness.xy": ks}, workers=1),
         }
         res["fig6"] = {k: float(np.interp(54.74, [r["tank_pivot.stiffness.xy"] for r in v],
@@ -199,8 +199,8 @@ def compute(out: Path, progress: bool = False, workers: int | None = None) -> di
 
     # tau vs spin rate
     rpms = "30:90:61"
-    sr = {"pendulum": sweep(pend, {"rpm": rpms}, workers=workers),
-          "slug, c fixed at c_F(60 rpm)": sweep(slug, {"rpm": rpms}, workers=workers)}
+    sr = {"pendulum": sweep(pend, {"rpm": rpms}, workers=workers, progress=progress),
+          "slug, c fixed at c_F(60 rpm)": sweep(slug, {"rpm": rpms}, workers=workers, progress=progress)}
     wr = np.linspace(30, 90, 61)
     flat = [flatley_tau_min(i_ss, i_s, i_t, rpm_to_rad_s(r)) for r in wr]
     fig, axp = plt.subplots(figsize=(7, 4.5))
@@ -306,7 +306,7 @@ def run(out: str | Path, progress: bool = False, workers: int | None = None) -> 
     out.parent.mkdir(parents=True, exist_ok=True)
     scratch = Path(tempfile.mkdtemp(prefix=".paper-", dir=out.parent))
     try:
-        res = compute(scratch, progress=progress, workers=workers)
+        res = compute(scratch, progress=progress, workers=workers, progress=progress)
         (scratch / "report.md").write_text(report(res))
         missing = [n for n in OUTPUTS if not (scratch / n).is_file()]
         if missing:
