@@ -171,6 +171,12 @@ def test_strobe_freezes_the_spin_faithful_shows_it(pendulum_run):
         return np.degrees(np.abs(np.diff(phase)))
     assert phase_steps(faithful).min() > 40.0      # 360 / 8 deg per sample: the spin goes round
     assert phase_steps(strobe).max() < 0.5         # frozen (2 pi per period up to O(theta^2))
+    # in the page, each strobe frame is held until the next (no slerp across a spin period)
+    win, shown = _record(stage, hist, speed=1.0, strobe=True)
+    keys = _animation(win)["/meshcat/" + animate.SPIN_AXIS][".quaternion"]
+    assert len(keys) == 2 * len(shown.frames) - 1
+    for (ta, qa), (tb, qb) in zip(keys[0::2], keys[1::2]):
+        assert qa == qb and 0 < tb - ta < 1.0
     # at high speed the strobe skips whole periods so as not to exceed the frame rate
     fast = scene.frame_times(hist, 60.0, strobe=True, fps=30.0)
     assert np.allclose(np.diff(fast), 2 * period)
@@ -353,3 +359,24 @@ def test_core_library_does_not_import_meshcat():
             "print('meshcat' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "False"
+
+
+def test_trace_fades_after_three_turns_of_the_inertial_coning(pendulum_run):
+    """The tip turns around H at the rigid precession rate H / I_T = I_spin w / I_T (small angles), so
+    a trace piece stays 3 such periods: 3 * 2 pi I_T / (I_spin w); its visibility keys say so."""
+    sm, hist = pendulum_run
+    ax = sp.stack_axes(sm)
+    stage = scene.Stage(sm)
+    win, shown = _record(stage, hist, speed=1.0)
+    tail = shown.info["trace_tail_s"]
+    i_t = float(ax.transverse @ ax.inertia @ ax.transverse)
+    assert tail == pytest.approx(3 * 2 * math.pi * i_t / (ax.i_spin * hist.w), rel=0.02)
+    anim = _animation(win)
+    for path, tb in shown.info["trace_chunks"][1:]:
+        keys = anim["/meshcat/" + path][".visible"]
+        on = [t for t, v in keys if v]
+        off = [t for t, v in keys[1:] if not v]
+        assert on == [pytest.approx(tb - hist.t[0])]
+        if tb + tail <= hist.t[-1]:
+            assert off == [pytest.approx(tb + tail - hist.t[0])]
+    assert any("over the last" in ln for ln in shown.legend)

@@ -50,7 +50,9 @@ def _tip_js(length: float) -> str:
 
 @pytest.fixture(scope="module")
 def shots_dir():
-    d = Path(tempfile.mkdtemp(prefix="slosh_pin_viz_shots_"))
+    where = os.environ.get("SLOSH_PIN_SHOTS_DIR")  # to keep them somewhere known, e.g. in CI
+    d = Path(where) if where else Path(tempfile.mkdtemp(prefix="slosh_pin_viz_shots_"))
+    d.mkdir(parents=True, exist_ok=True)
     print(f"\nbrowser test screenshots: {d}")
     return d
 

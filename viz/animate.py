@@ -25,7 +25,8 @@ MOMENTUM_COLOR = 0x22C55E            # green
 SPIN_AXIS_COLOR = 0xE11D48           # red
 TRACE_COLOR = 0xF59E0B               # amber
 FPS = 30.0                           # playback key frames per second (at most)
-TRACE_CHUNKS = 200                   # the trace appears in this many pieces as time goes on
+TRACE_CHUNKS = 400                   # the trace appears (and fades) in at most this many pieces
+TRACE_CONES = 3.0                    # the trace shows the tip's last this many turns around H
 
 
 @dataclass
@@ -142,6 +143,7 @@ def show(vis, stage: Stage, hist: History, speed: float | None = None, strobe: b
     _arrow(vis, SPIN_AXIS, stage.length, 0.8 * radius, SPIN_AXIS_COLOR)
 
     tips = stage.trace(hist)
+    tail = trace_tail(tips, hist, frames[0].momentum, frames[0].com)
     nchunks = int(min(TRACE_CHUNKS, max(1, len(tips) - 1)))
     edges = np.unique(np.linspace(0, len(tips) - 1, nchunks + 1).round().astype(int))
     chunk_paths = []
@@ -161,9 +163,17 @@ def show(vis, stage: Stage, hist: History, speed: float | None = None, strobe: b
 
     put(vis, frames[0])  # the still scene, before (or without) the animation
     anim = ma.Animation(default_framerate=fps)
-    for fr in frames:
+    for k, fr in enumerate(frames):
         with anim.at_frame(vis, (fr.t - t0) / speed * fps) as f:
             put(f, fr)
+        if strobe and k + 1 < len(frames):
+            # hold each strobe frame until the next: three.js would otherwise slerp across whole spin
+            # periods and draw the spin axis inside its cone between the true states
+            nxt = (frames[k + 1].t - t0) / speed * fps
+            with anim.at_frame(vis, nxt - 0.02 * (nxt - (fr.t - t0) / speed * fps)) as f:
+                put(f, fr)
+    # a piece of the trace appears when the tip has drawn it and goes once the tip has turned
+    # TRACE_CONES more times around H: the current cone stays readable however long the run
     with anim.at_frame(vis, 0) as f:
         for p, tb in chunk_paths:
             f[p].set_property("visible", "boolean", bool(tb <= t0))
@@ -171,6 +181,9 @@ def show(vis, stage: Stage, hist: History, speed: float | None = None, strobe: b
         if tb > t0:
             with anim.at_frame(vis, (tb - t0) / speed * fps) as f:
                 f[p].set_property("visible", "boolean", True)
+        if tb + tail <= t1:
+            with anim.at_frame(vis, (tb + tail - t0) / speed * fps) as f:
+                f[p].set_property("visible", "boolean", False)
     spin = stage.axes.spin
     com_ax = float(frames[0].com @ spin)
     lo, hi = stage.bottom, com_ax + 1.12 * stage.length
@@ -179,9 +192,11 @@ def show(vis, stage: Stage, hist: History, speed: float | None = None, strobe: b
     vis.set_animation(anim, play=True, repetitions=math.inf if loop else 1)
 
     title, legend = describe(stage, hist, speed, strobe, playback)
+    if tail < t1 - t0:
+        legend = [ln.replace("trace of its tip", f"trace of its tip over the last {tail:.3g} s") for ln in legend]
     return Shown(frames, float(playback), float(speed), bool(strobe), stage.exaggerate, tips,
                  np.asarray(hist.t, float), paths, title, legend,
-                 {"t0": t0, "fps": fps, "trace_chunks": chunk_paths})
+                 {"t0": t0, "fps": fps, "trace_chunks": chunk_paths, "trace_tail_s": tail})
 
 
 HUD = "/Cameras/default/rotated/<object>/slosh_label"  # a child of the camera: stays on screen
@@ -220,6 +235,23 @@ def hud(vis, lines: list[str]) -> None:
     t = np.eye(4)
     t[:3, 3] = [0.0, math.tan(math.radians(37.5)) - 0.5 * h - 0.02, -1.0]
     vis[HUD].set_transform(t)
+
+
+def trace_tail(tips: np.ndarray, hist: History, h: np.ndarray, com: np.ndarray) -> float:
+    """How long (s) a piece of the trace stays: TRACE_CONES turns of the tip around the momentum
+    (its mean inertial coning rate over the run), and at least 4 trace pieces long; the whole run
+    when the tip does not turn that often."""
+    t0, t1 = float(hist.t[0]), float(hist.t[-1])
+    e1 = np.cross(h, [1.0, 0.0, 0.0]) if abs(h[0]) < 0.9 else np.cross(h, [0.0, 1.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(h, e1)
+    rel = tips - com
+    phase = np.unwrap(np.arctan2(rel @ e2, rel @ e1))
+    turns = abs(phase[-1] - phase[0]) / (2.0 * math.pi)
+    if turns <= TRACE_CONES:
+        return t1 - t0 + 1.0
+    piece = (t1 - t0) / min(TRACE_CHUNKS, max(1, len(tips) - 1))
+    return max(TRACE_CONES * (t1 - t0) / turns, 4.0 * piece)
 
 
 def _visual():
