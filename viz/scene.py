@@ -19,7 +19,7 @@ pivot frame) is magnified N times, its twist about the arm left true. Slugs are 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
