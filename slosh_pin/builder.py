@@ -182,7 +182,10 @@ def _sphere(radius, xyz, rgba, name) -> str:
 
 def triana_visuals(core: str) -> str:
     """GUS + STAR-48 SRM + observatory as simple shapes at plausible heights (display only)."""
-    return (_cyl(0.62, 0.30, 0.15, "0.55 0.55 0.6 1", "gus")        # GUS adapter at SEP
+    # a thin panel on the observatory: not axisymmetric, so the spin itself is visible in meshcat
+    panel = ('    <visual>\n      <origin xyz="1.2 0 1.45" rpy="0 0 0"/>\n      <geometry><box size="0.8 0.04 0.6"/>'
+             '</geometry>\n      <material name="panel"><color rgba="0.15 0.2 0.55 1"/></material>\n    </visual>\n')
+    return (panel + _cyl(0.62, 0.30, 0.15, "0.55 0.55 0.6 1", "gus")        # GUS adapter at SEP
             + _cyl(0.62, 1.25, 0.78, "0.35 0.35 0.38 1", "srm")      # STAR-48 SRM
             + _cyl(0.80, 0.90, 1.45, "0.85 0.72 0.25 1", "observatory"))     # Triana observatory bus
 

@@ -218,10 +218,12 @@ def test_default_visuals_match_the_inertia():
 
 
 def test_triana_visuals_come_from_the_urdf(triana_pendulum):
-    """The URDF's <visual> cylinders are loaded by Pinocchio at their heights (GUS, SRM, observatory)."""
+    """The URDF's <visual> shapes are loaded by Pinocchio at their heights (GUS, SRM, observatory and
+    its off-axis panel, which makes the spin visible)."""
     geom = scene.visual_model(triana_pendulum)
-    heights = sorted(o.placement.translation[2] for o in geom.geometryObjects if o.name.startswith("core_"))
-    assert heights == pytest.approx([0.15, 0.78, 1.45])
+    core = [o.placement.translation for o in geom.geometryObjects if o.name.startswith("core_")]
+    assert sorted(t[2] for t in core) == pytest.approx([0.15, 0.78, 1.45, 1.45])
+    assert max(t[0] for t in core) == pytest.approx(1.2)
     tank = next(o for o in geom.geometryObjects if o.name == "fixed_propellant_0")
     assert tank.placement.translation[2] == pytest.approx(1.47617)   # the tank centre, from SEP
 

@@ -22,6 +22,11 @@ Core body: whatever makes the whole stack at rest match the totals (slosh_pin.bu
       <inertia ixx="1775.34327132" ixy="0" ixz="0" iyy="1775.34327132" iyz="0" izz="574.3889"/>
     </inertial>
     <visual>
+      <origin xyz="1.2 0 1.45" rpy="0 0 0"/>
+      <geometry><box size="0.8 0.04 0.6"/></geometry>
+      <material name="panel"><color rgba="0.15 0.2 0.55 1"/></material>
+    </visual>
+    <visual>
       <origin xyz="0 0 0.15" rpy="0 0 0"/>
       <geometry><cylinder radius="0.62" length="0.3"/></geometry>
       <material name="gus"><color rgba="0.55 0.55 0.6 1"/></material>

@@ -18,6 +18,11 @@ Spherical slug at the system CM (section "Maximum Dissipation Spherical Slug Mod
       <inertia ixx="1836.18532112" ixy="0" ixz="0" iyy="1836.18532112" iyz="0" izz="568.08282112"/>
     </inertial>
     <visual>
+      <origin xyz="1.2 0 1.45" rpy="0 0 0"/>
+      <geometry><box size="0.8 0.04 0.6"/></geometry>
+      <material name="panel"><color rgba="0.15 0.2 0.55 1"/></material>
+    </visual>
+    <visual>
       <origin xyz="0 0 0.15" rpy="0 0 0"/>
       <geometry><cylinder radius="0.62" length="0.3"/></geometry>
       <material name="gus"><color rgba="0.55 0.55 0.6 1"/></material>
