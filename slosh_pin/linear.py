@@ -27,6 +27,7 @@ import numpy as np
 import pinocchio as pin
 
 from .dynamics import Dynamics
+from .equilibrium import acceleration_residual, relative_equilibrium
 from .errors import SloshModelError
 from .pivot import pivot_jacobians, pivot_torque
 from .spin import StackAxes, stack_axes, steady_spin_velocity
@@ -81,22 +82,20 @@ def state_matrix(sm: SloshModel, q: np.ndarray, v: np.ndarray, dyn: Dynamics | N
 
 def equilibrium_residual(dyn: Dynamics, q: np.ndarray, v: np.ndarray) -> float:
     """Max |dv/dt| (1/s^2 or m/s^2) at a supposed steady-spin state: zero at a relative equilibrium."""
-    return float(np.abs(dyn.acceleration(q, v)).max())
+    return acceleration_residual(dyn, q, v)
 
 
 def linearize(sm: SloshModel, w: float, axes: StackAxes | None = None) -> LinearResult:
     """Linearise about steady spin at ``w`` rad/s (see module doc) and pick out the nutation mode."""
-    axes = axes or stack_axes(sm)
+    # Steady spin must be a relative equilibrium: the neutral pose when it is one, else the pose Newton
+    # finds on the steady-spin conditions (slosh bodies at rest relative to the core, spin axis the
+    # deflected stack's principal axis); SloshModelError naming the body when there is none.
+    eq = relative_equilibrium(sm, w, axes)
+    axes, q, v = eq.axes, eq.q, eq.v
+    from .timeconst import check_stable_spin  # (timeconst imports this module)
+    check_stable_spin(sm, axes)
     dyn = Dynamics(sm)
     model = sm.model
-    q = pin.neutral(model)
-    v = steady_spin_velocity(sm, axes, w)
-    resid = equilibrium_residual(dyn, q, v)
-    scale = w * w * max(1.0, float(np.linalg.norm(axes.com)))
-    if resid > 1e-9 * scale:
-        raise SloshModelError(
-            f"{sm.source}: steady spin at {w:.6g} rad/s is not a relative equilibrium at the neutral "
-            f"pose (max acceleration {resid:.3g}): a slosh body is not aligned with the spin field")
     a = state_matrix(sm, q, v, dyn)
     lam, vec = np.linalg.eig(a)
 

@@ -7,12 +7,13 @@ import numpy as np
 import pinocchio as pin
 
 from .dynamics import Dynamics
+from .equilibrium import relative_equilibrium
 from .errors import SloshModelError
 from .history import History
-from .integrate import rkmk_step, tableau
+from .integrate import LieChart, rkmk_step, tableau
 from .linear import linearize
 from .pivot import rotation_vectors
-from .spin import check_rpm, initial_state, nutation_angle, stack_axes
+from .spin import check_rpm, nutation_angle
 from .urdf import SloshModel
 
 #: h * |lambda_max| per integrator: the step is chosen from the model's fastest mode. At these values the
@@ -25,6 +26,110 @@ def default_step(sm: SloshModel, w: float, integrator: str = "rk8") -> float:
     """Step (s) = STEP_FACTOR / max(|lambda|_max of the linearisation, w)."""
     lin = linearize(sm, w)
     return STEP_FACTOR[integrator] / max(lin.fastest_rate, w)
+
+
+#: Health checks of every run (see README, "Numerical health"). A run that breaks one stops with a
+#: SloshModelError saying when (t, step) and what, instead of returning garbage. The limits are far
+#: above what a healthy run reaches (measured: README) and far below what a diverging one reaches
+#: within a few steps, so they neither trip on long healthy runs nor let garbage through.
+#: | |quaternion| - 1 | of the core's or any slosh joint's quaternion (RKMK keeps them unit to ~1e-15).
+QUATERNION_TOL = 1e-9
+#: Energy may not rise above its running minimum by more than ENERGY_RTOL |E(0)| (dampers only
+#: dissipate; with all damping zero it may not move by more than that either way).
+ENERGY_RTOL = 1e-6
+#: Angular momentum about the CM may not move by more than MOMENTUM_RTOL |H(0)| (no external torque).
+MOMENTUM_RTOL = 1e-6
+
+
+class _Health:
+    """The divergence checks of one run: finite state and unit quaternions every step, energy and
+    momentum at every recorded sample (their values are computed for the history anyway)."""
+
+    def __init__(self, sm: SloshModel, w: float, h: float, n_steps: int, dt_given: bool, integrator: str):
+        self.sm, self.w, self.h, self.n_steps = sm, w, h, n_steps
+        self.dt_given, self.integrator = dt_given, integrator
+        # (name, q slice, v slice) of the core's free-flyer and of every slosh joint
+        self.parts = [("core body (free-flyer)", slice(0, 7), slice(0, 6))] + [
+            (f"slosh joint {j.name!r}", slice(j.idx_q, j.idx_q + 4), slice(j.idx_v, j.idx_v + 3))
+            for j in sm.slosh]
+        self.quat = np.array([np.arange(3, 7)] + [np.arange(j.idx_q, j.idx_q + 4) for j in sm.slosh])
+        self.damped = any(c > 0 for j in sm.slosh for c in j.damping)
+        self.e0 = self.e_min = self.t_min = self.h0 = None
+
+    def fail(self, k: int, what: str) -> SloshModelError:
+        hint = "try a smaller dt"
+        try:  # how the step compares with the fastest mode of steady spin (the default step's rule)
+            rate = linearize(self.sm, self.w).fastest_rate
+            hint += (f" (this one is {self.h * rate:.3g} / |lambda|max, the default "
+                     f"{STEP_FACTOR[self.integrator]} / |lambda|max)")
+        except SloshModelError:
+            pass
+        if not self.dt_given:
+            hint += "; at the default step, the motion has left the small-angle regime it is sized for"
+        return SloshModelError(
+            f"{self.sm.source}: simulation stopped at t = {k * self.h:.6g} s (step {k} of {self.n_steps}, "
+            f"dt = {self.h:.6g} s, {self.integrator}): {what}: the integration has diverged or lost "
+            f"accuracy; {hint}")
+
+    def finite(self, k: int, q: np.ndarray, v: np.ndarray) -> None:
+        """Every step (a few microseconds against a step's ~0.3 ms): the state is finite."""
+        if not (np.isfinite(q).all() and np.isfinite(v).all()):
+            bad = [name for name, iq, iv in self.parts
+                   if not (np.isfinite(q[iq]).all() and np.isfinite(v[iv]).all())]
+            raise self.fail(k, f"non-finite (NaN/inf) state of the {', '.join(bad)}")
+
+    def sample(self, k: int, q: np.ndarray, energy: float, momentum: np.ndarray) -> None:
+        """Every recorded sample: unit quaternions; energy never rises (nor moves, undamped); momentum
+        constant."""
+        qq = q[self.quat]
+        dev = np.abs(np.sqrt(np.einsum("ij,ij->i", qq, qq)) - 1.0)
+        if dev.max() > QUATERNION_TOL:
+            i = int(np.argmax(dev))
+            raise self.fail(k, f"the quaternion of the {self.parts[i][0]} has norm {1 + dev[i]:.12g} "
+                               f"(drift {dev[i]:.3g} > {QUATERNION_TOL:g})")
+        t = k * self.h
+        if self.e0 is None:
+            self.e0 = self.e_min = energy
+            self.t_min, self.h0 = t, momentum.copy()
+            return
+        scale = abs(self.e0)
+        if energy - self.e_min > ENERGY_RTOL * scale:
+            raise self.fail(k, f"energy rose from {self.e_min:.12g} J (t = {self.t_min:.6g} s) to "
+                               f"{energy:.12g} J, {(energy - self.e_min) / scale:.3g} of E(0) > "
+                               f"ENERGY_RTOL = {ENERGY_RTOL:g}"
+                               + (" with damping on (the dampers can only dissipate)" if self.damped else ""))
+        if not self.damped and self.e0 - energy > ENERGY_RTOL * scale:
+            raise self.fail(k, f"energy fell from {self.e0:.12g} J to {energy:.12g} J with zero damping "
+                               f"({(self.e0 - energy) / scale:.3g} of E(0) > ENERGY_RTOL = {ENERGY_RTOL:g}; "
+                               "it is conserved)")
+        if energy < self.e_min:
+            self.e_min, self.t_min = energy, t
+        dh = float(np.linalg.norm(momentum - self.h0))
+        if dh > MOMENTUM_RTOL * float(np.linalg.norm(self.h0)):
+            raise self.fail(k, f"angular momentum about the CM moved by {dh:.4g} N m s, "
+                               f"{dh / np.linalg.norm(self.h0):.3g} of |H(0)| > MOMENTUM_RTOL = "
+                               f"{MOMENTUM_RTOL:g} (no external torque acts: it is conserved)")
+
+
+def _real(x) -> float:
+    """x as a finite float, or NaN (which fails every comparison) when it is not one."""
+    try:
+        f = float(x)
+    except (TypeError, ValueError):
+        return math.nan
+    return f if math.isfinite(f) else math.nan
+
+
+def _check_start(sm: SloshModel, name: str, x, size: int) -> np.ndarray:
+    try:
+        arr = np.array(x, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise SloshModelError(f"{sm.source}: {name}: not an array of numbers") from None
+    if arr.size != size:
+        raise SloshModelError(f"{sm.source}: {name}: {arr.size} values, the model has {size}")
+    if not np.all(np.isfinite(arr)):
+        raise SloshModelError(f"{sm.source}: {name}: not finite")
+    return arr
 
 
 def simulate(sm: SloshModel, rpm: float = 60.0, nutation_deg: float = 1.0, duration: float = 3000.0,
@@ -41,13 +146,33 @@ def simulate(sm: SloshModel, rpm: float = 60.0, nutation_deg: float = 1.0, durat
     w = check_rpm(rpm, f"{sm.source}: ")
     if not (math.isfinite(duration) and duration > 0):
         raise SloshModelError(f"{sm.source}: duration={duration!r}: must be finite and > 0 s")
-    axes = stack_axes(sm)
+    if integrator not in STEP_FACTOR:
+        raise SloshModelError(f"{sm.source}: integrator={integrator!r}: choose one of {', '.join(STEP_FACTOR)}")
+    if not _real(samples_per_spin) > 0:
+        raise SloshModelError(f"{sm.source}: samples_per_spin={samples_per_spin!r}: must be finite and > 0")
+    if stop_growth is not None and not _real(stop_growth) > 1:
+        raise SloshModelError(f"{sm.source}: stop_growth={stop_growth!r}: must be None or a factor > 1")
+    # Start from steady spin about the relative equilibrium (the neutral pose unless a slosh body is
+    # pulled out of it by the spin: slosh_pin.equilibrium), with the spin axis of that pose.
+    eq = relative_equilibrium(sm, w)
+    axes = eq.axes
     if q0 is None or v0 is None:
-        q0, v0 = initial_state(sm, w, nutation_deg, axes)
-    h = default_step(sm, w, integrator) if dt is None else float(dt)
+        q0, v0 = eq.initial_state(sm, nutation_deg)
+    else:
+        q0 = _check_start(sm, "q0", q0, sm.model.nq)
+        v0 = _check_start(sm, "v0", v0, sm.model.nv)
+        for i in [3] + [j.idx_q for j in sm.slosh]:
+            if abs(np.linalg.norm(q0[i:i + 4]) - 1.0) > QUATERNION_TOL:
+                raise SloshModelError(f"{sm.source}: q0[{i}:{i + 4}]: quaternion norm "
+                                      f"{np.linalg.norm(q0[i:i + 4]):.12g}, must be 1")
+    try:
+        h = default_step(sm, w, integrator) if dt is None else float(dt)
+    except (TypeError, ValueError):
+        raise SloshModelError(f"{sm.source}: dt={dt!r}: not a number") from None
     if not (math.isfinite(h) and h > 0):
         raise SloshModelError(f"{sm.source}: dt={dt!r}: must be finite and > 0 s")
     tab = tableau(integrator)
+    chart = LieChart(sm.model)
     dyn = Dynamics(sm)
     model = sm.model
     n_steps = int(math.ceil(duration / h - 1e-9))
@@ -76,15 +201,20 @@ def simulate(sm: SloshModel, rpm: float = 60.0, nutation_deg: float = 1.0, durat
     if progress:
         from tqdm import tqdm
         bar = tqdm(total=round(n_steps * h), unit="sim s", desc=f"simulate {sm.name}", leave=False)
+    health = _Health(sm, w, h, n_steps, dt is not None, integrator)
     q, v = q0.copy(), v0.copy()
     record(0.0, q, v)
+    health.sample(0, q, rows["e"][-1], rows["h"][-1])
     theta0 = rows["nut"][0]
     for k in range(1, n_steps + 1):
-        q, v = rkmk_step(model, dyn.acceleration, q, v, h, tab)
+        try:
+            q, v = rkmk_step(model, dyn.acceleration, q, v, h, tab, chart)
+        except (RuntimeError, ValueError, np.linalg.LinAlgError) as e:  # Pinocchio/numpy on a garbage state
+            raise health.fail(k, f"the integrator step failed ({type(e).__name__}: {e})") from None
+        health.finite(k, q, v)
         if k % every == 0 or k == n_steps:
-            if not (np.all(np.isfinite(v)) and np.all(np.isfinite(q))):
-                raise SloshModelError(f"{sm.source}: simulation diverged (non-finite state) at t = {k * h:.6g} s")
             record(k * h, q, v)
+            health.sample(k, q, rows["e"][-1], rows["h"][-1])
             if bar is not None:
                 bar.update(round(k * h) - bar.n)
             if stop_growth and theta0 > 0:

@@ -10,7 +10,18 @@ The convention (README, "URDF convention"):
 * stiffness in N m/rad and damping in N m s/rad, one value or three (x y z of the joint frame).
 
 Everything is checked here so that a bad file fails with a :class:`SloshModelError` naming the file,
-the element and the value, never with a traceback from inside Pinocchio.
+the element and the value, never with a traceback from inside Pinocchio. The mass-property rules
+(README, "Bad input"):
+
+* every ``<inertial>``: mass finite and > 0 kg; an ``<inertia>`` with ixx, iyy, izz (products default
+  to 0), all finite, symmetric positive semi-definite (a point mass, inertia 0, is allowed);
+* the triangle inequality on the principal moments (I1 <= I2 + I3, what any real mass distribution
+  obeys) for every link EXCEPT the links of a ``model="pendulum"`` slosh body: a pendulum's inertia is a
+  lumped-fluid parameter of an equivalent mechanical model, not a rigid body's (the paper's Triana
+  pendulum has transverse moments 0 and a moment Io m2/145 about its axis, which no rigid body has);
+* every moving body must have inertia in every direction it can turn, else the mass matrix is singular:
+  the core body (root link plus everything fixed to it) about its CM, each slosh body (its link plus
+  everything fixed to it) about its pivot. A point-mass pendulum therefore needs a moment about its arm.
 """
 from __future__ import annotations
 
@@ -26,6 +37,14 @@ from .errors import SloshModelError
 
 SLOSH_MODELS = ("pendulum", "slug")
 SUPPORTED_JOINTS = ("fixed", "floating")
+SLOSH_ATTRIBUTES = ("joint", "model", "stiffness", "damping")
+
+#: Relative tolerance of the inertia checks: the builder writes 12 significant digits, so a tensor
+#: that is exactly on the boundary (a point mass, a thin rod, a flat plate) may miss it by ~1e-12.
+INERTIA_RTOL = 1e-9
+#: A moving body whose smallest moment about its joint is below this fraction of its largest has, in
+#: double precision, no inertia in that direction: the mass matrix would be numerically singular.
+SINGULAR_RTOL = 1e-12
 
 
 @dataclass(frozen=True)
@@ -117,7 +136,7 @@ def _triple(value, source: str, where: str) -> tuple[float, float, float]:
             f"{source}: {where}={value!r}: give one value or three (x y z), got {len(parts)}")
     try:
         vals = [float(p) for p in parts]
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise SloshModelError(f"{source}: {where}={value!r}: not a number") from None
     for v in vals:
         if not math.isfinite(v) or v < 0:
@@ -134,8 +153,8 @@ def _floats(text, n: int, source: str, where: str, default=None) -> np.ndarray:
         return np.array(default, dtype=float)
     parts = text.split()
     try:
-        vals = np.array([float(p) for p in parts])
-    except ValueError:
+        vals = np.array([float(p) for p in parts], dtype=float)
+    except (ValueError, OverflowError):
         raise SloshModelError(f"{source}: {where}={text!r}: not a number") from None
     if vals.size != n:
         raise SloshModelError(f"{source}: {where}={text!r}: expected {n} numbers, got {vals.size}")
@@ -153,8 +172,16 @@ def _origin(elem, source: str, where: str) -> pin.SE3:
     return pin.SE3(pin.rpy.rpyToMatrix(*rpy), xyz)
 
 
-def _inertia(link, source: str) -> pin.Inertia | None:
-    """The link's spatial inertia in the link frame, validated; None when it has no <inertial>."""
+def _moments(values) -> str:
+    return ", ".join(f"{e:.6g}" for e in values)
+
+
+def _inertia(link, source: str, lumped: bool) -> pin.Inertia | None:
+    """The link's spatial inertia in the link frame, validated; None when it has no <inertial>.
+
+    lumped: the link belongs to a pendulum slosh body, whose inertia is a lumped-fluid parameter: the
+    triangle inequality is not required (see the module doc).
+    """
     name = link.get("name")
     inertial = link.find("inertial")
     if inertial is None:
@@ -167,19 +194,32 @@ def _inertia(link, source: str) -> pin.Inertia | None:
     if not mass > 0:
         raise SloshModelError(f"{source}: {where}: mass={m_el.get('value')!r} must be > 0 kg")
     i_el = inertial.find("inertia")
+    if i_el is None:
+        raise SloshModelError(f"{source}: {where}: no <inertia ixx=.. iyy=.. izz=../> (kg m^2; write "
+                              'ixx="0" iyy="0" izz="0" for a point mass)')
     comps = {}
     for key in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"):
-        raw = None if i_el is None else i_el.get(key)
+        raw = i_el.get(key)
+        if raw is None and key in ("ixx", "iyy", "izz"):
+            raise SloshModelError(f"{source}: {where} <inertia>: {key} missing (kg m^2)")
         comps[key] = 0.0 if raw is None else _floats(raw, 1, source, f"{where} inertia {key}")[0]
     inertia = np.array([[comps["ixx"], comps["ixy"], comps["ixz"]],
                         [comps["ixy"], comps["iyy"], comps["iyz"]],
                         [comps["ixz"], comps["iyz"], comps["izz"]]])
-    eig = np.linalg.eigvalsh(inertia)
-    scale = max(1.0, float(np.abs(eig).max()))
-    if eig.min() < -1e-12 * scale:
+    with np.errstate(all="ignore"):
+        eig = np.linalg.eigvalsh(inertia) if np.all(np.isfinite(inertia * inertia)) else None
+    if eig is None or not np.all(np.isfinite(eig)):
+        raise SloshModelError(f"{source}: {where}: inertia components too large (overflow)")
+    scale = float(np.abs(eig).max())
+    if eig[0] < -INERTIA_RTOL * scale:
         raise SloshModelError(
             f"{source}: {where}: inertia is not positive semi-definite (principal moments "
-            f"{', '.join(f'{e:.6g}' for e in eig)} kg m^2)")
+            f"{_moments(eig)} kg m^2)")
+    if not lumped and eig[2] > (eig[0] + eig[1]) + INERTIA_RTOL * scale:
+        raise SloshModelError(
+            f"{source}: {where}: principal moments {_moments(eig)} kg m^2 violate the triangle "
+            f"inequality ({eig[2]:.6g} > {eig[0]:.6g} + {eig[1]:.6g}): no mass distribution has this "
+            "inertia (only a pendulum slosh body, a lumped fluid, is exempt)")
     placement = _origin(inertial, source, where)
     rot = placement.rotation
     return pin.Inertia(mass, placement.translation, rot @ inertia @ rot.T)
@@ -188,15 +228,49 @@ def _inertia(link, source: str) -> pin.Inertia | None:
 def _read_root(path: str | Path) -> tuple[ET.Element, str]:
     source = str(path)
     p = Path(path)
-    if not p.is_file():
+    try:
+        is_file = p.is_file()
+    except (OSError, ValueError):  # e.g. an embedded NUL, a name too long for the OS
+        is_file = False
+    if not is_file:
         raise SloshModelError(f"{source}: no such file")
     try:
         root = ET.parse(p).getroot()
     except ET.ParseError as e:
         raise SloshModelError(f"{source}: not valid XML ({e})") from None
+    except OSError as e:
+        raise SloshModelError(f"{source}: cannot read ({e.strerror or e})") from None
+    except (ValueError, LookupError, UnicodeError, RecursionError) as e:  # bad encoding declarations
+        raise SloshModelError(f"{source}: not valid XML ({type(e).__name__}: {e})") from None
     if root.tag != "robot":
         raise SloshModelError(f"{source}: not URDF: root element is <{root.tag}>, expected <robot>")
     return root, source
+
+
+def _parse_slosh(s, joints: dict, source: str):
+    jn = s.get("joint")
+    if jn is None:
+        raise SloshModelError(f"{source}: <slosh>: no joint=\"...\" attribute naming its floating joint")
+    if jn not in joints:
+        raise SloshModelError(f"{source}: <slosh joint={jn!r}>: no such joint")
+    for attr in s.attrib:
+        if attr not in SLOSH_ATTRIBUTES:
+            raise SloshModelError(
+                f"{source}: <slosh joint={jn!r}>: unknown attribute {attr!r} (allowed: "
+                f"{', '.join(SLOSH_ATTRIBUTES)})")
+    if joints[jn].get("type") != "floating":
+        raise SloshModelError(
+            f"{source}: <slosh joint={jn!r}>: joint type is {joints[jn].get('type')!r}, "
+            "a slosh joint must be 'floating'")
+    kind = s.get("model")
+    if kind not in SLOSH_MODELS:
+        raise SloshModelError(
+            f"{source}: <slosh joint={jn!r}> model={kind!r}: must be one of {SLOSH_MODELS}")
+    k = _triple(s.get("stiffness", "0"), source, f"<slosh joint={jn!r}> stiffness")
+    if s.get("damping") is None:
+        raise SloshModelError(f"{source}: <slosh joint={jn!r}>: damping is required (N m s/rad)")
+    c = _triple(s.get("damping"), source, f"<slosh joint={jn!r}> damping")
+    return jn, (kind, k, c)
 
 
 def load_urdf(path: str | Path, name: str | None = None) -> SloshModel:
@@ -223,6 +297,9 @@ def load_urdf(path: str | Path, name: str | None = None) -> SloshModel:
             raise SloshModelError(f"{source}: <joint> without a name")
         if jn in joints:
             raise SloshModelError(f"{source}: joint {jn!r} defined twice")
+        if jn == "root":
+            raise SloshModelError(f"{source}: joint 'root': the name is reserved for the core body's "
+                                  "free-flyer joint")
         if jt not in SUPPORTED_JOINTS:
             raise SloshModelError(
                 f"{source}: joint {jn!r} type={jt!r}: slosh_pin supports only 'fixed' (rigid merge) "
@@ -233,6 +310,8 @@ def load_urdf(path: str | Path, name: str | None = None) -> SloshModel:
         for role, ln in (("parent", pl), ("child", cl)):
             if ln not in links:
                 raise SloshModelError(f"{source}: joint {jn!r} <{role} link={ln!r}>: no such link")
+        if pl == cl:
+            raise SloshModelError(f"{source}: joint {jn!r}: link {pl!r} is its own parent")
         if cl in parent_of:
             raise SloshModelError(f"{source}: link {cl!r} is the child of two joints")
         parent_of[cl] = pl
@@ -247,24 +326,10 @@ def load_urdf(path: str | Path, name: str | None = None) -> SloshModel:
 
     slosh_specs = {}
     for s in root.findall("slosh"):
-        jn = s.get("joint")
-        if jn not in joints:
-            raise SloshModelError(f"{source}: <slosh joint={jn!r}>: no such joint")
-        if joints[jn].get("type") != "floating":
-            raise SloshModelError(
-                f"{source}: <slosh joint={jn!r}>: joint type is {joints[jn].get('type')!r}, "
-                "a slosh joint must be 'floating'")
+        jn, spec = _parse_slosh(s, joints, source)
         if jn in slosh_specs:
             raise SloshModelError(f"{source}: <slosh joint={jn!r}> given twice")
-        kind = s.get("model")
-        if kind not in SLOSH_MODELS:
-            raise SloshModelError(
-                f"{source}: <slosh joint={jn!r}> model={kind!r}: must be one of {SLOSH_MODELS}")
-        k = _triple(s.get("stiffness", "0"), source, f"<slosh joint={jn!r}> stiffness")
-        if s.get("damping") is None:
-            raise SloshModelError(f"{source}: <slosh joint={jn!r}>: damping is required (N m s/rad)")
-        c = _triple(s.get("damping"), source, f"<slosh joint={jn!r}> damping")
-        slosh_specs[jn] = (kind, k, c)
+        slosh_specs[jn] = spec
     for jn, j in joints.items():
         if j.get("type") == "floating" and jn not in slosh_specs:
             raise SloshModelError(
@@ -276,37 +341,79 @@ def load_urdf(path: str | Path, name: str | None = None) -> SloshModel:
     model.gravity = pin.Motion.Zero()
     link_order: list[str] = []
     slosh_joints: list[SloshJoint] = []
+    body_of_joint: dict[int, str] = {}  # joint id -> the link that starts its body (messages)
 
-    def attach(link_name: str, joint_id: int, placement: pin.SE3, moving_body: bool, parent_frame: int):
+    # Depth-first, children in document order (an explicit stack: a long chain of fixed joints must not
+    # hit Python's recursion limit). Task: (link, joint id, placement in the joint frame, kind of the body
+    # it belongs to ("core", "pendulum", "slug"), whether it starts that body, parent frame).
+    root_id = model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "root")
+    body_of_joint[root_id] = root_link
+    stack = [(root_link, root_id, pin.SE3.Identity(), "core", True, 0)]
+    while stack:
+        link_name, joint_id, placement, kind, starts_body, parent_frame = stack.pop()
         link = links[link_name]
-        inertia = _inertia(link, source)
-        if inertia is None and moving_body:
+        inertia = _inertia(link, source, lumped=(kind == "pendulum"))
+        if inertia is None and starts_body:
             raise SloshModelError(
                 f"{source}: link {link_name!r} has no <inertial>: a core or slosh body needs mass")
         if inertia is not None:
             model.appendBodyToJoint(joint_id, inertia, placement)
         frame = model.addFrame(pin.Frame(link_name, joint_id, parent_frame, placement, pin.FrameType.BODY))
         link_order.append(link_name)
+        tasks = []
         for j in children.get(link_name, []):
             jn = j.get("name")
             origin = _origin(j, source, f"joint {jn!r}")
             child = j.find("child").get("link")
             if j.get("type") == "fixed":
-                attach(child, joint_id, placement * origin, False, frame)
+                tasks.append((child, joint_id, placement * origin, kind, False, frame))
             else:
-                kind, k, c = slosh_specs[jn]
+                skind, k, c = slosh_specs[jn]
                 jid = model.addJoint(joint_id, pin.JointModelSpherical(), placement * origin, jn)
-                slosh_joints.append(SloshJoint(jn, kind, jid, model.idx_qs[jid], model.idx_vs[jid], k, c))
-                attach(child, jid, pin.SE3.Identity(), True, frame)
+                slosh_joints.append(SloshJoint(jn, skind, jid, model.idx_qs[jid], model.idx_vs[jid], k, c))
+                body_of_joint[jid] = child
+                tasks.append((child, jid, pin.SE3.Identity(), skind, True, frame))
+        stack.extend(reversed(tasks))
 
-    root_id = model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "root")
-    attach(root_link, root_id, pin.SE3.Identity(), True, 0)
+    unreached = [ln for ln in links if ln not in set(link_order)]
+    if unreached:
+        raise SloshModelError(
+            f"{source}: link(s) {', '.join(map(repr, unreached))} not connected to the root link "
+            f"{root_link!r} (a cycle of joints?)")
 
     sm = SloshModel(model.name, source, model, tuple(slosh_joints), tuple(link_order))
+    _check_moving_bodies(sm, body_of_joint)
     for sj in sm.slosh:
         if sj.model == "slug":
             _check_slug(sm, sj)
     return sm
+
+
+def _check_moving_bodies(sm: SloshModel, body_of_joint: dict[int, str]) -> None:
+    """Each moving body must have inertia about every axis it can turn about (mass matrix regular):
+    the core about its CM, a slosh body about its pivot; and the stack's totals must be finite."""
+    model = sm.model
+    names = {j.joint_id: j.name for j in sm.slosh}
+    for jid in range(1, model.njoints):
+        inertia = model.inertias[jid]
+        with np.errstate(all="ignore"):
+            if jid == 1:
+                rot = inertia.inertia
+                what = f"core body (link {body_of_joint[jid]!r} and the links fixed to it) about its CM"
+            else:
+                c = inertia.lever
+                rot = inertia.inertia + inertia.mass * (c @ c * np.eye(3) - np.outer(c, c))
+                what = (f"slosh body of joint {names[jid]!r} (link {body_of_joint[jid]!r} and the links "
+                        "fixed to it) about its pivot")
+            finite = np.all(np.isfinite(rot)) and np.isfinite(inertia.mass)
+            eig = np.linalg.eigvalsh(rot) if finite else None
+        if eig is None or not np.all(np.isfinite(eig)):
+            raise SloshModelError(f"{sm.source}: {what}: mass properties overflow (values too large)")
+        if not eig[2] > 0 or eig[0] <= SINGULAR_RTOL * eig[2]:
+            raise SloshModelError(
+                f"{sm.source}: {what}: rotational inertia is singular (principal moments "
+                f"{_moments(eig)} kg m^2): a body free to turn needs inertia about every axis (a "
+                "point-mass pendulum needs a moment of inertia about its arm)")
 
 
 def _check_slug(sm: SloshModel, sj: SloshJoint) -> None:

@@ -1,0 +1,240 @@
+"""Relative equilibrium of the spinning stack: where the slosh bodies sit at rest relative to the core.
+
+Steady spin at ``w`` rad/s is a relative equilibrium when every slosh body is at rest relative to the
+core and the stack spins rigidly about a principal axis through its CM. At the neutral pose this holds
+for bodies on the spin axis (the bundled models) and for pendulums pointing radially; a pendulum off the
+axis and not radial is pulled round by the centrifugal field until its pivot spring balances it, and
+that moves the stack's CM and tilts its principal axis.
+
+The steady-spin conditions, for joint rotations R_j = exp(u_j) (u in each joint's local tangent, as
+``pin.integrate``), with the spin axis a(u) re-derived as the principal axis of the *deflected* stack
+nearest the root link's z axis (:func:`stack_axes_at`) and the CM at rest:
+
+    r(u) = rnea(q(u), v_spin(u), 0)[joints] - tau_spring(q(u))[joints] = 0        (N m)
+
+r is the gradient of the effective (centrifugal + spring) potential
+
+    V_w(u) = 1/2 sum theta_j^T K_j theta_j - 1/2 w^2 a^T I_cm(u) a            (J)
+
+(the rigid rotation's kinetic energy at fixed w acts as a potential; a^T I a is stationary in a because
+a is an eigenvector, so only I_cm's dependence on u enters). :func:`relative_equilibrium` solves
+r(u) = 0 by Newton's method from the neutral pose, with the Hessian dr/du by central differences. Newton
+is "saddle-free" (the Hessian's eigenvalues taken in absolute value) and backtracks on V_w, so it goes
+*down* the potential: to the equilibrium the damped slosh body settles into (e.g. a pendulum swung out
+to point away from the spin axis), not to the unstable one pointing inward.
+
+When the neutral pose already satisfies the conditions (to :data:`EQUILIBRIUM_RTOL`), it is used as is:
+the bundled models' numbers are unchanged.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from .dynamics import Dynamics
+from .errors import SloshModelError
+from .pivot import pivot_torque, rotation_vectors, spring_energy
+from .spin import StackAxes, initial_state, stack_axes, steady_spin_velocity
+from .urdf import SloshModel
+
+#: Steady spin is an equilibrium when max |dv/dt| <= EQUILIBRIUM_RTOL w^2 max(1 m, |CM|) (1/s^2, m/s^2).
+EQUILIBRIUM_RTOL = 1e-9
+#: Newton iterations before giving up (quadratic convergence needs < 10 near the solution).
+MAX_ITERATIONS = 100
+#: Largest joint rotation (rad) per Newton step: keeps the first steps of a large swing-out in the
+#: region where the local quadratic model means something.
+MAX_STEP = 0.5
+#: Beyond this rotation angle (rad) the pivot spring's log-map potential has its cut at pi: a solution
+#: there is not one the spring model represents.
+MAX_DEFLECTION = 0.95 * math.pi
+
+
+@dataclass(frozen=True)
+class RelativeEquilibrium:
+    """Steady spin at ``w`` rad/s about ``axes.spin`` (root frame, through ``axes.com``).
+
+    q: configuration (base at the identity pose); v: its steady-spin velocity (joints at rest);
+    axes: mass properties of the stack *in this pose*; deflection: (n, 3) rotation vector of each slosh
+    joint (rad); residual: max |dv/dt| there (1/s^2); iterations: Newton steps taken (0: the neutral pose).
+    """
+    w: float
+    q: np.ndarray
+    v: np.ndarray
+    axes: StackAxes
+    deflection: np.ndarray
+    residual: float
+    iterations: int
+
+    @property
+    def deflected(self) -> bool:
+        return self.iterations > 0
+
+    @property
+    def deflection_deg(self) -> np.ndarray:
+        """Each slosh joint's rotation angle away from its neutral pose (degrees)."""
+        return np.degrees(np.linalg.norm(self.deflection, axis=1)) if len(self.deflection) else np.zeros(0)
+
+    def initial_state(self, sm: SloshModel, nutation_deg: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+        """(q, v): this pose, spinning at w with a transverse rate giving ``nutation_deg`` of nutation
+        (as :func:`slosh_pin.spin.initial_state`, which it is for the neutral pose)."""
+        if not self.deflected:
+            return initial_state(sm, self.w, nutation_deg, self.axes)
+        _, v = initial_state(sm, self.w, nutation_deg, self.axes)  # validates nutation_deg; v uses axes
+        return self.q.copy(), v
+
+
+def stack_axes_at(sm: SloshModel, q: np.ndarray) -> StackAxes:
+    """:func:`slosh_pin.spin.stack_axes` for the stack in pose ``q`` (same axis and sign conventions)."""
+    model = sm.model
+    data = model.createData()
+    pin.ccrba(model, data, q, np.zeros(model.nv))
+    inertia = data.Ig.inertia.copy()
+    com = data.com[0].copy()
+    moments, axes = np.linalg.eigh(inertia)
+    spin_index = int(np.argmax(np.abs(axes[2, :])))
+    axes = axes * np.sign(axes[np.argmax(np.abs(axes), axis=0), range(3)])
+    if axes[2, spin_index] < 0:
+        axes[:, spin_index] *= -1
+    return StackAxes(float(data.Ig.mass), com, inertia, moments, axes, spin_index)
+
+
+def _tolerance(w: float, axes: StackAxes) -> float:
+    return EQUILIBRIUM_RTOL * w * w * max(1.0, float(np.linalg.norm(axes.com)))
+
+
+def acceleration_residual(dyn: Dynamics, q: np.ndarray, v: np.ndarray) -> float:
+    """Max |dv/dt| (1/s^2 or m/s^2) at a supposed steady-spin state: zero at a relative equilibrium."""
+    return float(np.abs(dyn.acceleration(q, v)).max())
+
+
+class _Problem:
+    """The steady-spin conditions of one model at one spin rate, in the joints' tangent coordinates."""
+
+    def __init__(self, sm: SloshModel, w: float):
+        self.sm, self.w = sm, w
+        self.model = sm.model
+        self.dyn = Dynamics(sm)
+        self.data = self.model.createData()
+        self.nv = self.model.nv
+        self.q0 = pin.neutral(self.model)
+
+    def pose(self, q: np.ndarray, du: np.ndarray) -> np.ndarray:
+        return pin.integrate(self.model, q, np.concatenate([np.zeros(6), du]))
+
+    def state(self, q: np.ndarray) -> tuple[StackAxes, np.ndarray]:
+        axes = stack_axes_at(self.sm, q)
+        return axes, steady_spin_velocity(self.sm, axes, self.w)
+
+    def gradient(self, q: np.ndarray) -> np.ndarray:
+        """r(u) (N m): the joints' generalised force imbalance in steady spin = dV_w/du."""
+        _, v = self.state(q)
+        f = pin.rnea(self.model, self.data, q, v, np.zeros(self.nv))
+        tau = pivot_torque(self.dyn.pivots, q, np.zeros(self.nv), self.nv)
+        return (f - tau)[6:]
+
+    def potential(self, q: np.ndarray) -> float:
+        """V_w (J): pivot springs minus the rigid spin's kinetic energy at fixed w."""
+        axes = stack_axes_at(self.sm, q)
+        return spring_energy(self.dyn.pivots, q) - 0.5 * self.w**2 * axes.i_spin
+
+    def hessian(self, q: np.ndarray, eps: float = 1e-6) -> np.ndarray:
+        n = self.nv - 6
+        h = np.empty((n, n))
+        for i in range(n):
+            e = np.zeros(n)
+            e[i] = eps
+            h[:, i] = (self.gradient(self.pose(q, e)) - self.gradient(self.pose(q, -e))) / (2 * eps)
+        return 0.5 * (h + h.T)
+
+
+def _body_link(sm: SloshModel, joint_id: int) -> str:
+    for f in sm.model.frames:
+        if f.parentJoint == joint_id and f.type == pin.FrameType.BODY:
+            return f.name
+    return sm.model.names[joint_id]
+
+
+def _refuse(sm: SloshModel, prob: _Problem, why: str) -> SloshModelError:
+    """The error naming the slosh body whose pivot is most out of balance at the neutral pose."""
+    r0 = prob.gradient(prob.q0).reshape(-1, 3)
+    worst = int(np.argmax(np.linalg.norm(r0, axis=1)))
+    sj = sm.slosh[worst]
+    return SloshModelError(
+        f"{sm.source}: slosh body {_body_link(sm, sj.joint_id)!r} (joint {sj.name!r}, {sj.model}) is not "
+        f"in relative equilibrium at its neutral pose under spin at {prob.w:.6g} rad/s: unbalanced "
+        f"pivot torque {np.linalg.norm(r0[worst]):.4g} N m (centrifugal against spring; a pendulum off "
+        f"the spin axis must point radially, away from the axis, or have a spring that balances it); "
+        f"and no equilibrium was found near it: {why}")
+
+
+def _polish(prob: _Problem, dyn: Dynamics, eq: RelativeEquilibrium) -> RelativeEquilibrium:
+    """Plain Newton steps past the tolerance while they still help: quadratic convergence takes the
+    residual to rounding level in one or two, so the pose does not depend on where the tolerance cut."""
+    for _ in range(3):
+        lam, vec = np.linalg.eigh(prob.hessian(eq.q))
+        keep = np.abs(lam) > 1e-10 * np.abs(lam).max()
+        step = -vec[:, keep] @ ((vec[:, keep].T @ prob.gradient(eq.q)) / lam[keep])
+        q = prob.pose(eq.q, step)
+        axes, v = prob.state(q)
+        resid = acceleration_residual(dyn, q, v)
+        if not resid < 0.5 * eq.residual:
+            break
+        eq = RelativeEquilibrium(eq.w, q, v, axes, rotation_vectors(dyn.pivots, q), resid, eq.iterations + 1)
+    return eq
+
+
+def relative_equilibrium(sm: SloshModel, w: float, axes: StackAxes | None = None) -> RelativeEquilibrium:
+    """The relative equilibrium at spin ``w`` rad/s nearest the neutral pose (see the module doc).
+
+    axes: the neutral pose's :func:`~slosh_pin.spin.stack_axes` if already computed. Raises
+    :class:`SloshModelError` naming the slosh body when Newton finds no equilibrium.
+    """
+    dyn = Dynamics(sm)
+    q = pin.neutral(sm.model)
+    axes = axes or stack_axes(sm)
+    v = steady_spin_velocity(sm, axes, w)
+    resid = acceleration_residual(dyn, q, v)
+    if resid <= _tolerance(w, axes) or not sm.slosh:
+        return RelativeEquilibrium(w, q, v, axes, rotation_vectors(dyn.pivots, q), resid, 0)
+
+    prob = _Problem(sm, w)
+    energy = prob.potential(q)
+    for it in range(1, MAX_ITERATIONS + 1):
+        g = prob.gradient(q)
+        lam, vec = np.linalg.eigh(prob.hessian(q))
+        big = np.abs(lam).max()
+        keep = np.abs(lam) > 1e-10 * big  # drop symmetry directions (e.g. swirl with no spring)
+        if not np.any(keep):
+            raise _refuse(sm, prob, "the steady-spin conditions do not depend on the joint angles")
+        comp = vec[:, keep].T @ g
+        step = -vec[:, keep] @ (comp / np.abs(lam[keep]))
+        longest = np.linalg.norm(step.reshape(-1, 3), axis=1).max()
+        if longest > MAX_STEP:
+            step *= MAX_STEP / longest
+        slope = float(g @ step)
+        alpha = 1.0
+        while True:
+            trial = prob.pose(q, alpha * step)
+            e_trial = prob.potential(trial)
+            # (slack: near the solution V_w changes by less than its rounding, ~1e-16 |V_w|)
+            if e_trial <= energy + 1e-4 * alpha * slope + 1e-13 * abs(energy) or alpha < 1e-6:
+                break
+            alpha *= 0.5
+        q, energy = trial, e_trial
+        theta = rotation_vectors(dyn.pivots, q)
+        angles = np.linalg.norm(theta, axis=1)
+        stiff = np.array([max(j.stiffness) > 0 for j in sm.slosh])
+        if np.any(stiff & (angles > MAX_DEFLECTION)):
+            raise _refuse(sm, prob, f"the search reached a rotation of {angles.max():.3g} rad, past the "
+                                    "cut of the pivot spring's potential at pi")
+        axes, v = prob.state(q)
+        resid = acceleration_residual(dyn, q, v)
+        if resid <= _tolerance(w, axes):
+            return _polish(prob, dyn, RelativeEquilibrium(w, q, v, axes, theta, resid, it))
+        if alpha < 1e-6 and np.linalg.norm(alpha * step) < 1e-14:
+            break
+    raise _refuse(sm, prob, f"Newton stalled after {it} iterations with residual acceleration "
+                            f"{resid:.3g} 1/s^2")
