@@ -136,6 +136,12 @@ def triana_pendulum_params(pendulum_transverse=0.0, pendulum_spin=None, pivot_ab
 
 def pendulum_accel(p, v, w, om, rot, theta):
     """(v', w', W') of the core + pendulum (module docstring); rot = Q, theta = log Q."""
+    tau_p = -jr_inv(theta).T @ (p["k"] * theta) - p["c"] * om
+    return pendulum_accel_torque(p, v, w, om, rot, tau_p)
+
+
+def pendulum_accel_torque(p, v, w, om, rot, tau_p):
+    """(v', w', W') for a given pivot torque tau_p on the pendulum (pendulum frame, N m)."""
     m1, c1, i1, m2, b, rho, i2 = (p[k] for k in ("m1", "c1", "i1", "m2", "b", "rho", "i2"))
     qom = rot @ om
     rho_b = rot @ rho
@@ -143,7 +149,6 @@ def pendulum_accel(p, v, w, om, rot, theta):
     s = cross(qom, rho_b)
     wp = w + qom
     i2b = rot @ i2 @ rot.T
-    tau_p = -jr_inv(theta).T @ (p["k"] * theta) - p["c"] * om
     tau_b = rot @ tau_p
 
     def residual(yd):
@@ -453,3 +458,17 @@ def test_simulation_matches_own_integration(triana_pendulum):
     assert hist.nutation == pytest.approx(own, rel=1e-9)
     assert hist.v[-1] == pytest.approx(sol.y[:9, -1], abs=1e-9)
     assert np.array([quat_log(q[7:11]) for q in hist.q[-3:]]) == pytest.approx(sol.y[9:, -3:].T, abs=1e-9)
+
+
+@pytest.mark.parametrize("k, c", [(54.74, 13.147), (54.74, 0.05), (54.74, 150.0), (5.0, 4.569), (20.0, 1.0),
+                                  (400.0, 40.0)])
+def test_nutation_mode_selection_across_pivot_parameters(triana_pendulum, k, c):
+    """slosh_pin.linear picks the nutation mode by kinetic-energy projection; here it is the eigenvalue
+    nearest the rigid stack's (isolated by 10x). Same eigenvalue over the Fig. 5 / Fig. 6 parameter range,
+    including c = 13.147 N m s/rad, where the literal model's tau is smallest (1013.4 s; paper 1043)."""
+    lin = sp.linearize(triana_pendulum.with_params(tank_pivot_stiffness=(k, k, 0.0), tank_pivot_damping=c), 60)
+    tau, freq, _ = pendulum_linear(triana_pendulum_params(stiffness=(k, k, 0.0), damping=(c,) * 3))
+    assert lin.tau_s == pytest.approx(tau, rel=1e-6)
+    assert lin.frequency_rad_s == pytest.approx(freq, rel=1e-9)
+    if (k, c) == (54.74, 13.147):
+        assert tau == pytest.approx(1013.38, abs=0.01)
