@@ -15,27 +15,36 @@ transforms are redone by MuJoCo's compiler, independently of our loader:
   Pinocchio's spherical joint);
 * ``<option gravity="0 0 0" integrator="RK4">``; no geoms, contacts off.
 
-Pivot spring and damper (N m/rad, N m s/rad, about the pivot's x, y, z):
+Pivot spring and damper (N m/rad, N m s/rad, about the pivot's x, y, z). Ours
+(:mod:`slosh_pin.pivot`) is ``tau = -Jlog3(R)^T K theta - C omega``, theta = log(R). In MuJoCo:
 
-* isotropic stiffness -> the ball joint's own ``stiffness``; MuJoCo's ball spring is
-  ``tau = -k log(q)`` (``mju_subQuat``: the rotation vector theta), with one scalar k per joint;
-* anisotropic stiffness (e.g. Triana's k, k, 0: no spring about the swirl axis) cannot be a ball-joint
-  attribute, so it becomes one affine ``<general>`` actuator per axis with ``gear`` = that axis:
-  MuJoCo's ball-joint transmission has length ``gear . theta`` and moment ``gear``, so the actuator
-  applies ``tau_i = -K_i theta_i - C_i omega_i``;
-* isotropic damping -> the joint's ``damping``; anisotropic damping -> the same actuators.
+* ``pivot="ball"``, isotropic K and C: the ball joint's own ``stiffness``/``damping``. MuJoCo's ball
+  spring is ``tau = -k theta`` (``mju_subQuat``), one scalar k per joint; since ``Jlog3^T theta =
+  theta`` exactly, this IS ours, at any angle (tests/test_mujoco.py);
+* ``pivot="ball"``, anisotropic K (Triana's k, k, 0: no spring about the swirl axis z) cannot be a
+  ball-joint attribute: one affine ``<general>`` actuator per axis with ``gear`` = that axis (MuJoCo's
+  ball transmission has length ``gear . theta`` and moment ``gear``) gives ``tau = -K theta - C omega``.
+  With ``Jlog3(theta)^T = I - [theta]x / 2 + O(theta^2)``:
 
-So MuJoCo applies ``tau = -K theta - C omega``, ours (:mod:`slosh_pin.pivot`) is
-``tau = -Jlog3(R)^T K theta - C omega``. ``Jlog3(theta)^T = I - [theta]x / 2 + O(theta^2)``, hence
+      tau_ours - tau_mujoco = (1/2) theta x (K theta) + O(|theta|^3)
 
-    tau_ours - tau_mujoco = (1/2) theta x (K theta) + O(|theta|^3)
+  a second-order difference, and not a small one in practice: MuJoCo's law is not a potential force,
+  and for K = (k, k, 0) it is ``(k/2) psi (-theta_y, theta_x, 0)`` for a swirl angle psi, a circulatory
+  torque on the tilt. The swirl is a neutral coordinate that drifts steadily under spin (Triana:
+  psi ~ -0.025 rad after 300 s, in both engines), so the difference grows along the run and biases the
+  fitted time constant progressively (Triana disc: -0.7% over 150 s, -1.4% over 300 s, -3.0% over 600 s;
+  slosh_pin with MuJoCo's law substituted gives the same numbers, so that is all of it);
+* ``pivot="hinges"`` (the default, ``"auto"``, for anisotropic K): an x-y-z chain of hinges at the pivot,
+  R = Rx(a) Ry(b) Rz(g), each with its own stiffness and damping. Its spring 1/2 (Kx a^2 + Ky b^2 +
+  Kz g^2) is a potential force like ours; the two potentials differ at third order, by
+  1/2 (Kx - Ky + Kz) a b g + O(theta^4), so the torques differ at second order except for Triana's
+  K = (k, k, 0), where the cubic terms cancel and the torques agree to O(theta^3), and the spring does
+  not depend on the swirl g at all. The time constant agrees with ours to < 0.07% at every duration.
+  Its damper is -C (a', b', g') on the hinge rates where ours is -J^T C J (a', b', g'), with
+  ``J^T J = I + sin(b) (e_x e_z^T + e_z e_x^T)`` (isotropic C): that changes the (second-order) swirl
+  drift, not the nutation growth.
 
-which vanishes identically for isotropic K (theta x theta = 0; in fact ``Jlog3^T theta = theta``
-exactly). For anisotropic K the two differ at second order in the pivot angle: ours is the exact
-generalised force of V = 1/2 theta^T K theta (energy conserved with zero damping), MuJoCo's is not a
-potential force (a small non-conservative torque, O(theta^2)). The linearisations are identical, so
-the nutation time constant agrees to O(theta^2) (relative ~1e-5 at the sub-degree pivot angles of a
-1 degree nutation).
+In every form the linearisation about steady spin is ours exactly.
 
 MuJoCo refuses inertias that no real mass distribution has (a principal moment larger than the sum
 of the other two, or a moving body with zero inertia): the bundled ``triana_pendulum`` (the paper's
@@ -387,36 +396,35 @@ def simulate(model, rpm: float = 60.0, nutation_deg: float = 1.0, duration: floa
     d.qvel[:] = v0 if qvel0 is None else qvel0
     n_steps = int(math.ceil(duration / dt - 1e-9))
     every = max(1, int(round(2 * math.pi / w / samples_per_spin / dt)))
-    rows = {k: [] for k in ("t", "nut", "e", "h", "p", "q", "v")}
+    # history preallocated (its size is known): memory is the history itself, no per-sample objects
+    n_rec = -(-n_steps // every) + 1
+    t_, nut_, e_ = np.empty(n_rec), np.empty(n_rec), np.empty(n_rec)
+    h_, p_ = np.empty((n_rec, 3)), np.empty((n_rec, 3))
+    q_, v_ = np.empty((n_rec, m.nq)), np.empty((n_rec, m.nv))
     spin_body = axes.spin
 
-    def record(t):
+    def record(i, t):
         mujoco.mj_forward(m, d)
-        nut, h, p = nutation_and_momentum(m, d, spin_body)
-        rows["t"].append(t)
-        rows["nut"].append(nut)
-        rows["e"].append(float(d.energy[0] + d.energy[1]))
-        rows["h"].append(h)
-        rows["p"].append(p)
-        rows["q"].append(d.qpos.copy())
-        rows["v"].append(d.qvel.copy())
+        nut_[i], h_[i], p_[i] = nutation_and_momentum(m, d, spin_body)
+        t_[i], e_[i] = t, d.energy[0] + d.energy[1]
+        q_[i], v_[i] = d.qpos, d.qvel
 
-    record(0.0)
-    theta0 = rows["nut"][0]
-    k = 0
+    record(0, 0.0)
+    i, k = 0, 0
     while k < n_steps:
         n = min(every, n_steps - k)
         mujoco.mj_step(m, d, nstep=n)
         k += n
         if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
             raise SloshModelError(f"MuJoCo simulation diverged (non-finite state) at t = {k * dt:.6g} s")
-        record(k * dt)
-        if stop_growth and theta0 > 0:
-            ratio = rows["nut"][-1] / theta0
+        i += 1
+        record(i, k * dt)
+        if stop_growth and nut_[0] > 0:
+            ratio = nut_[i] / nut_[0]
             if ratio > stop_growth or ratio < 1.0 / stop_growth:
                 break
-    return MjHistory(np.array(rows["t"]), np.array(rows["nut"]), np.array(rows["e"]), np.array(rows["h"]),
-                     np.array(rows["p"]), np.array(rows["q"]), np.array(rows["v"]), dt, k)
+    n = i + 1  # views: an early stop keeps the (bounded) preallocated buffers
+    return MjHistory(t_[:n], nut_[:n], e_[:n], h_[:n], p_[:n], q_[:n], v_[:n], dt, k)
 
 
 def time_constant(model, rpm: float = 60.0, duration: float = 300.0, dt: float = 2e-3,

@@ -9,7 +9,7 @@ What is checked, from the bottom up:
   the same pivot torque;
 * the pivot springs: identical for isotropic stiffness; for anisotropic stiffness MuJoCo's ball-joint law
   -K theta differs from ours -Jlog3^T K theta by exactly (1/2) theta x K theta + O(theta^3), and the hinge
-  chain used instead agrees to O(theta^3) for an axisymmetric pivot;
+  chain used instead agrees to O(theta^3) for Triana's K = (k, k, 0);
 * the nutation time constant from MuJoCo RK4 + the same log-fit agrees with slosh_pin's to 1% (target of
   issue 5; measured agreement is 0.07% or better) on the Triana pendulum (disc variant: see below), the
   Triana slug, and three generated multi-tank stacks no other test was tuned on.
@@ -259,7 +259,8 @@ def test_anisotropic_ball_spring_second_order(mujoco, stacks):
 
 def test_hinge_chain_spring_third_order(mujoco, stacks):
     """The default for anisotropic K: an x-y-z hinge chain with per-hinge springs (a potential force).
-    For K = (k, k, kz) its torque equals ours to O(theta^3): halving theta divides the difference by 8."""
+    For Triana's K = (k, k, 0) its torque equals ours to O(theta^3): halving theta divides the difference
+    by 8 (with a swirl stiffness kz the potentials differ by kz a b g / 2 and the torques at second order)."""
     sm = stacks["triana_disc"]
     rows = _torques_along(mujoco, sm, "auto", DIRECTION, [0.04, 0.02, 0.01])
     diffs = [np.linalg.norm(ours - theirs) for _, ours, theirs in rows]
