@@ -48,7 +48,8 @@ In every form the linearisation about steady spin is ours exactly.
 
 MuJoCo refuses inertias that no real mass distribution has (a principal moment larger than the sum
 of the other two, or a moving body with zero inertia): the bundled ``triana_pendulum`` (the paper's
-point-mass pendulum carrying a spin moment, inertia 0, 0, 0.35 kg m^2) is one. :func:`to_mjcf` says so
+point-mass pendulum carrying a spin moment, inertia 0, 0, 0.35 kg m^2, which slosh_pin's loader accepts
+as a lumped-fluid parameter of a pendulum) is one. :func:`to_mjcf` says so
 with a :class:`~slosh_pin.errors.SloshModelError` naming the link, instead of letting MuJoCo "balance"
 the inertia (which would silently simulate a different stack).
 """
@@ -142,8 +143,9 @@ def _inertial_xml(link: ET.Element, source: str, moving: bool) -> str:
     if a + b < cc - 1e-12 * scale:
         raise SloshModelError(
             f"{source}: link {name!r} <inertial>: principal moments {a:.6g}, {b:.6g}, {cc:.6g} kg m^2 "
-            "violate the triangle inequality (no real mass distribution has them); MuJoCo refuses "
-            "them and 'balancing' would simulate a different stack")
+            "violate the triangle inequality: slosh_pin accepts that for a pendulum (a lumped-fluid "
+            "parameter), but MuJoCo has only rigid bodies and refuses it, and 'balancing' the inertia "
+            "would simulate a different stack")
     if moving and a < MJ_MINVAL:
         raise SloshModelError(
             f"{source}: link {name!r} <inertial>: a principal moment is zero "
