@@ -306,7 +306,7 @@ def run(out: str | Path, progress: bool = False, workers: int | None = None) -> 
     out.parent.mkdir(parents=True, exist_ok=True)
     scratch = Path(tempfile.mkdtemp(prefix=".paper-", dir=out.parent))
     try:
-        res = compute(scratch, progress=progress, workers=workers, progress=progress)
+        res = compute(scratch, progress=progress, workers=workers)
         (scratch / "report.md").write_text(report(res))
         missing = [n for n in OUTPUTS if not (scratch / n).is_file()]
         if missing:
