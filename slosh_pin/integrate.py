@@ -18,6 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from .pivot import VECTORISE_FROM, jr_inv_apply, jr_inv_apply3
+
 
 @dataclass(frozen=True)
 class Tableau:
@@ -66,14 +68,14 @@ class LieChart:
         self.n = len(kinds) - 1
 
     def __call__(self, model: pin.Model, q: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
-        from .pivot import VECTORISE_FROM, jr_inv_apply
         out = np.empty_like(v)
         out[:6] = pin.Jlog6(pin.exp6(u[:6])) @ v[:6]
         if self.n >= VECTORISE_FROM:
             out[6:] = jr_inv_apply(u[6:].reshape(-1, 3), v[6:].reshape(-1, 3)).ravel()
-        else:
-            for i in range(6, len(v), 3):
-                out[i:i + 3] = pin.Jlog3(pin.exp3(u[i:i + 3])) @ v[i:i + 3]
+        elif self.n:
+            us, vs = u.tolist(), v.tolist()
+            for i in range(6, len(vs), 3):
+                out[i:i + 3] = jr_inv_apply3(*us[i:i + 3], *vs[i:i + 3])
         return out
 
 
@@ -82,17 +84,18 @@ def rkmk_step(model: pin.Model, accel, q: np.ndarray, v: np.ndarray, h: float,
     """One RKMK step of size ``h`` s; ``accel(q, v)`` returns dv/dt; ``dexpinv(model, q, u, v)``
     returns Jr(u)^-1 v (default: the dense, any-joint form)."""
     s = len(tab.b)
-    ku = np.empty((s, model.nv))
-    kv = np.empty((s, model.nv))
+    nv = model.nv
+    k = np.empty((s, 2 * nv))  # rows: (du/dt, dv/dt) of each stage, combined in one product
+    ha = h * tab.a
     for i in range(s):
         if i == 0:
-            u = None
-            vi = v
-            qi = q
+            qi, vi = q, v
+            k[0, :nv] = v
         else:
-            u = h * (tab.a[i, :i] @ ku[:i])
-            vi = v + h * (tab.a[i, :i] @ kv[:i])
-            qi = pin.integrate(model, q, u)
-        kv[i] = accel(qi, vi)
-        ku[i] = vi if u is None else dexpinv(model, q, u, vi)
-    return pin.integrate(model, q, h * (tab.b @ ku)), v + h * (tab.b @ kv)
+            du_dv = ha[i, :i] @ k[:i]
+            vi = v + du_dv[nv:]
+            qi = pin.integrate(model, q, du_dv[:nv])
+            k[i, :nv] = dexpinv(model, q, du_dv[:nv], vi)
+        k[i, nv:] = accel(qi, vi)
+    step = h * (tab.b @ k)
+    return pin.integrate(model, q, step[:nv]), v + step[nv:]

@@ -11,6 +11,7 @@ it equals the paper's -K theta to first order, and exactly for isotropic K (Jlog
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,6 +36,16 @@ class Pivots:
     @property
     def n(self) -> int:
         return len(self.idx_q)
+
+    @property
+    def scalars(self) -> list:
+        """[(idx_q, idx_v, (kx, ky, kz), (cx, cy, cz))] as plain Python numbers (the scalar path)."""
+        return self._scalars
+
+    def __post_init__(self):
+        object.__setattr__(self, "_scalars", [
+            (int(a), int(b), tuple(map(float, k)), tuple(map(float, c)))
+            for a, b, k, c in zip(self.idx_q, self.idx_v, self.stiffness, self.damping)])
 
 
 def pivots_of(sm: SloshModel) -> Pivots:
@@ -72,6 +83,32 @@ def quaternion_logs(quats: np.ndarray) -> np.ndarray:
     # 2 atan2(s, w) / s, with its limit 2 / w (1 + s^2/(3 w^2)...) near the identity
     factor = np.where(small, 2.0 / w, 2.0 * np.arctan2(s, w) / np.where(small, 1.0, s))
     return factor[:, None] * xyz
+
+
+def jr_inv_apply3(t0: float, t1: float, t2: float, y0: float, y1: float, y2: float,
+                  half: float = 0.5) -> tuple[float, float, float]:
+    """One joint's Jr(theta)^-1 y (half = 0.5) or Jr^-T y (half = -0.5) in plain float arithmetic: the
+    same formula as :func:`jr_inv_apply`, without numpy's per-call overhead on 3-vectors."""
+    tt = t0 * t0 + t1 * t1 + t2 * t2
+    if tt < 1e-8:
+        c = 1.0 / 12.0 + tt / 720.0
+    else:
+        t = math.sqrt(tt)
+        c = 1.0 / tt - (1.0 + math.cos(t)) / (2.0 * t * math.sin(t))
+    x0, x1, x2 = t1 * y2 - t2 * y1, t2 * y0 - t0 * y2, t0 * y1 - t1 * y0
+    z0, z1, z2 = t1 * x2 - t2 * x1, t2 * x0 - t0 * x2, t0 * x1 - t1 * x0
+    return y0 + half * x0 + c * z0, y1 + half * x1 + c * z1, y2 + half * x2 + c * z2
+
+
+def quaternion_log3(x: float, y: float, z: float, w: float) -> tuple[float, float, float]:
+    """Rotation vector of one quaternion (x, y, z, w), plain floats (see :func:`quaternion_logs`)."""
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    if w < 0:
+        n = -n
+    x, y, z, w = x / n, y / n, z / n, w / n
+    s = math.sqrt(x * x + y * y + z * z)
+    f = 2.0 / w if s < 1e-8 else 2.0 * math.atan2(s, w) / s
+    return f * x, f * y, f * z
 
 
 def jr_inv_apply(theta: np.ndarray, y: np.ndarray, transpose: bool = False) -> np.ndarray:
@@ -112,9 +149,16 @@ def pivot_torque(pv: Pivots, q: np.ndarray, v: np.ndarray, nv: int) -> np.ndarra
 
     All joints in one vectorised step when there are many; :func:`pivot_torque_reference` (the
     per-joint ``pin.log3`` / ``pin.Jlog3`` form) otherwise. Both agree to round-off (tested)."""
-    if pv.n < VECTORISE_FROM:
-        return pivot_torque_reference(pv, q, v, nv)
     tau = np.zeros(nv)
+    if pv.n < VECTORISE_FROM:
+        qs, vs = q.tolist(), v.tolist()
+        for iq, iv, (kx, ky, kz), (cx, cy, cz) in pv.scalars:
+            t0, t1, t2 = quaternion_log3(*qs[iq:iq + 4])
+            s0, s1, s2 = jr_inv_apply3(t0, t1, t2, kx * t0, ky * t1, kz * t2, -0.5)
+            tau[iv] = -s0 - cx * vs[iv]
+            tau[iv + 1] = -s1 - cy * vs[iv + 1]
+            tau[iv + 2] = -s2 - cz * vs[iv + 2]
+        return tau
     if pv.n:
         theta = quaternion_logs(q[pv.quat_index])
         spring = jr_inv_apply(theta, pv.stiffness * theta, transpose=True)

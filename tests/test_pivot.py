@@ -33,11 +33,14 @@ def _random_states(sm, n, seed):
         yield q, rng.normal(size=m.nv)
 
 
-def test_vectorised_torque_equals_per_joint(many_tanks):
-    pv = pivots_of(many_tanks)
-    for q, v in _random_states(many_tanks, 200, 0):
-        a = pivot_torque(pv, q, v, many_tanks.model.nv)
-        b = pivot_torque_reference(pv, q, v, many_tanks.model.nv)
+@pytest.mark.parametrize("which", ["triana_pendulum", "many"])
+def test_lean_torque_equals_per_joint_pinocchio(which, many_tanks):
+    """Scalar path (few joints) and vectorised path (many) against pin.log3 / pin.Jlog3 per joint."""
+    sm = sp.load("triana_pendulum").with_params(tank_pivot_stiffness=(3, 5, 7)) if which != "many" else many_tanks
+    pv = pivots_of(sm)
+    for q, v in _random_states(sm, 200, 0):
+        a = pivot_torque(pv, q, v, sm.model.nv)
+        b = pivot_torque_reference(pv, q, v, sm.model.nv)
         assert np.abs(a - b).max() <= 1e-9 * max(1.0, np.abs(b).max())
 
 
