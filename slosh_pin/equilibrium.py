@@ -186,19 +186,21 @@ def _polish(prob: _Problem, dyn: Dynamics, eq: RelativeEquilibrium) -> RelativeE
     return eq
 
 
-def relative_equilibrium(sm: SloshModel, w: float, axes: StackAxes | None = None) -> RelativeEquilibrium:
+def relative_equilibrium(sm: SloshModel, w: float, axes: StackAxes | None = None,
+                         dyn: Dynamics | None = None) -> RelativeEquilibrium:
     """The relative equilibrium at spin ``w`` rad/s nearest the neutral pose (see the module doc).
 
-    axes: the neutral pose's :func:`~slosh_pin.spin.stack_axes` if already computed. Raises
-    :class:`SloshModelError` naming the slosh body when Newton finds no equilibrium.
+    axes: the neutral pose's :func:`~slosh_pin.spin.stack_axes` and dyn: a :class:`Dynamics` of ``sm``,
+    if already made. Raises :class:`SloshModelError` naming the slosh body when Newton finds no
+    equilibrium.
     """
-    dyn = Dynamics(sm)
+    dyn = dyn or Dynamics(sm)
     q = pin.neutral(sm.model)
     axes = axes or stack_axes(sm)
     v = steady_spin_velocity(sm, axes, w)
     resid = acceleration_residual(dyn, q, v)
     if resid <= _tolerance(w, axes) or not sm.slosh:
-        return RelativeEquilibrium(w, q, v, axes, rotation_vectors(dyn.pivots, q), resid, 0)
+        return RelativeEquilibrium(w, q, v, axes, np.zeros((len(sm.slosh), 3)), resid, 0)
 
     prob = _Problem(sm, w)
     energy = prob.potential(q)

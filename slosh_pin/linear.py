@@ -1,7 +1,8 @@
 """Linearisation about steady spin with Pinocchio's analytic ABA derivatives.
 
-Steady spin (slosh bodies at rest at their neutral pose, rigid spin about the stack's principal axis
-through the CM) is an equilibrium of the reduced state
+Steady spin (slosh bodies at rest at their neutral pose, or at the relative equilibrium
+:mod:`slosh_pin.equilibrium` finds when the spin pulls them out of it; rigid spin about the stack's
+principal axis through the CM) is an equilibrium of the reduced state
 
     x = (v, u_1, ..., u_n)      v: free-flyer twist (root frame) and joint rates; u_j: joint tangent
 
@@ -90,11 +91,11 @@ def linearize(sm: SloshModel, w: float, axes: StackAxes | None = None) -> Linear
     # Steady spin must be a relative equilibrium: the neutral pose when it is one, else the pose Newton
     # finds on the steady-spin conditions (slosh bodies at rest relative to the core, spin axis the
     # deflected stack's principal axis); SloshModelError naming the body when there is none.
-    eq = relative_equilibrium(sm, w, axes)
+    dyn = Dynamics(sm)
+    eq = relative_equilibrium(sm, w, axes, dyn)
     axes, q, v = eq.axes, eq.q, eq.v
     from .timeconst import check_stable_spin  # (timeconst imports this module)
     check_stable_spin(sm, axes)
-    dyn = Dynamics(sm)
     model = sm.model
     a = state_matrix(sm, q, v, dyn)
     lam, vec = np.linalg.eig(a)

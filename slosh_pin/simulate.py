@@ -28,6 +28,9 @@ def default_step(sm: SloshModel, w: float, integrator: str = "rk8") -> float:
     return STEP_FACTOR[integrator] / max(lin.fastest_rate, w)
 
 
+#: A run longer than this many steps is refused up front (1e8 steps of ~0.3 ms: over 8 hours).
+MAX_STEPS = 10**8
+
 #: Health checks of every run (see README, "Numerical health"). A run that breaks one stops with a
 #: SloshModelError saying when (t, step) and what, instead of returning garbage. The limits are far
 #: above what a healthy run reaches (measured: README) and far below what a diverging one reaches
@@ -142,9 +145,14 @@ def simulate(sm: SloshModel, rpm: float = 60.0, nutation_deg: float = 1.0, durat
     memory is bounded by it, never every stage). stop_growth: stop early once the nutation angle has
     grown (or decayed) by this factor from its initial value (keeps a fit in the small-angle regime);
     None runs the full duration. q0, v0: start from this state instead.
+
+    The run starts from steady spin about the relative equilibrium (:mod:`slosh_pin.equilibrium`: the
+    neutral pose unless the spin pulls a slosh body out of it) and is checked as it goes (finite state,
+    unit quaternions, energy never rising, momentum constant: :data:`ENERGY_RTOL` and friends); a run
+    that fails a check stops with a :class:`SloshModelError` saying when and what.
     """
     w = check_rpm(rpm, f"{sm.source}: ")
-    if not (math.isfinite(duration) and duration > 0):
+    if not _real(duration) > 0:
         raise SloshModelError(f"{sm.source}: duration={duration!r}: must be finite and > 0 s")
     if integrator not in STEP_FACTOR:
         raise SloshModelError(f"{sm.source}: integrator={integrator!r}: choose one of {', '.join(STEP_FACTOR)}")
@@ -175,7 +183,10 @@ def simulate(sm: SloshModel, rpm: float = 60.0, nutation_deg: float = 1.0, durat
     chart = LieChart(sm.model)
     dyn = Dynamics(sm)
     model = sm.model
-    n_steps = int(math.ceil(duration / h - 1e-9))
+    n_steps = int(math.ceil(float(duration) / h - 1e-9))
+    if n_steps > MAX_STEPS:
+        raise SloshModelError(f"{sm.source}: duration={duration!r} s at dt = {h:.6g} s is {n_steps:.3g} steps "
+                              f"(more than MAX_STEPS = {MAX_STEPS:.0e}, days of CPU): shorten the run")
     every = max(1, int(round(2 * math.pi / w / samples_per_spin / h)))
     spin_axis = axes.spin
 

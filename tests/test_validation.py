@@ -262,6 +262,7 @@ def test_bad_rpm(triana_slug, rpm, call):
 @pytest.mark.parametrize("kw, expected", [
     ({"dt": 0.0}, "dt=0.0"), ({"dt": -0.01}, "dt=-0.01"), ({"dt": math.nan}, "dt=nan"), ({"dt": "small"}, "dt='small'"),
     ({"duration": 0.0}, "duration=0.0"), ({"duration": math.inf}, "duration=inf"),
+    ({"duration": "long"}, "duration='long'"), ({"duration": 1e12}, "more than MAX_STEPS"),
     ({"integrator": "euler"}, "integrator='euler'"), ({"samples_per_spin": 0}, "samples_per_spin=0"),
     ({"stop_growth": 0.5}, "stop_growth=0.5"), ({"nutation_deg": 95.0}, "nutation_deg=95.0"),
     ({"nutation_deg": math.nan}, "nutation_deg=nan"), ({"nutation_deg": -1.0}, "nutation_deg=-1.0"),
@@ -423,3 +424,4 @@ def test_equilibrium_beyond_the_spring_cut_is_refused(tmp_path):
     msg = str(e.value)
     assert sm.source in msg and "'p1_bob'" in msg and "joint 'p1'" in msg
     assert "not in relative equilibrium" in msg and "cut" in msg
+
