@@ -12,7 +12,7 @@ from .errors import SloshModelError
 from .history import History
 from .integrate import LieChart, rkmk_step, tableau
 from .linear import linearize
-from .pivot import rotation_vectors
+from .pivot import pivots_of, rotation_vectors
 from .spin import check_rpm, nutation_angle
 from .urdf import SloshModel
 
@@ -42,6 +42,8 @@ QUATERNION_TOL = 1e-9
 ENERGY_RTOL = 1e-6
 #: Angular momentum about the CM may not move by more than MOMENTUM_RTOL |H(0)| (no external torque).
 MOMENTUM_RTOL = 1e-6
+#: A sprung slosh joint turned further than this (rad) is near its spring's cut at pi (see _Health).
+NEAR_CUT = 0.9 * math.pi
 
 
 class _Health:
@@ -57,9 +59,16 @@ class _Health:
             for j in sm.slosh]
         self.quat = np.array([np.arange(3, 7)] + [np.arange(j.idx_q, j.idx_q + 4) for j in sm.slosh])
         self.damped = any(c > 0 for j in sm.slosh for c in j.damping)
+        self.pivots = pivots_of(sm)
         self.e0 = self.e_min = self.t_min = self.h0 = None
 
-    def fail(self, k: int, what: str) -> SloshModelError:
+    def fail(self, k: int, what: str, q: np.ndarray | None = None) -> SloshModelError:
+        near_cut = self._near_cut(q)
+        if near_cut:
+            # a step cannot fix this: the spring's potential itself is not smooth there
+            return SloshModelError(
+                f"{self.sm.source}: simulation stopped at t = {k * self.h:.6g} s (step {k} of "
+                f"{self.n_steps}, dt = {self.h:.6g} s, {self.integrator}): {what}: {near_cut}")
         hint = "try a smaller dt"
         try:  # how the step compares with the fastest mode of steady spin (the default step's rule)
             rate = linearize(self.sm, self.w).fastest_rate
@@ -73,6 +82,22 @@ class _Health:
             f"{self.sm.source}: simulation stopped at t = {k * self.h:.6g} s (step {k} of {self.n_steps}, "
             f"dt = {self.h:.6g} s, {self.integrator}): {what}: the integration has diverged or lost "
             f"accuracy; {hint}")
+
+    def _near_cut(self, q) -> str:
+        """Why a failure is the pivot spring's fault: a sprung joint turned close to pi, where the
+        potential 1/2 theta^T K theta of the rotation vector theta = log(R) has its cut (theta jumps to
+        the opposite side; with anisotropic K the potential has a kink and the spring torque jumps)."""
+        if q is None or not np.isfinite(q).all():
+            return ""
+        angles = np.linalg.norm(rotation_vectors(self.pivots, q), axis=1)
+        for j, a in zip(self.sm.slosh, angles):
+            log_law = getattr(j, "spring", "rotation_vector") == "rotation_vector"
+            if a > NEAR_CUT and max(j.stiffness) > 0 and log_law:
+                return (f"slosh joint {j.name!r} is turned {math.degrees(a):.1f} deg from its neutral pose, "
+                        f"near the 180 deg cut of its pivot spring's rotation-vector potential, where the "
+                        f"spring torque (stiffness {j.stiffness} N m/rad) jumps: the spring model does not "
+                        "hold there (give the swirl axis some damping or stiffness, or start closer to rest)")
+        return ""
 
     def finite(self, k: int, q: np.ndarray, v: np.ndarray) -> None:
         """Every step (a few microseconds against a step's ~0.3 ms): the state is finite."""
@@ -88,30 +113,33 @@ class _Health:
         dev = np.abs(np.sqrt(np.einsum("ij,ij->i", qq, qq)) - 1.0)
         if dev.max() > QUATERNION_TOL:
             i = int(np.argmax(dev))
-            raise self.fail(k, f"the quaternion of the {self.parts[i][0]} has norm {1 + dev[i]:.12g} "
-                               f"(drift {dev[i]:.3g} > {QUATERNION_TOL:g})")
+            raise self.fail(k, q=q, what=f"the quaternion of the {self.parts[i][0]} has norm "
+                                         f"{1 + dev[i]:.12g} (drift {dev[i]:.3g} > {QUATERNION_TOL:g})")
         t = k * self.h
         if self.e0 is None:
             self.e0 = self.e_min = energy
             self.t_min, self.h0 = t, momentum.copy()
             return
         scale = abs(self.e0)
-        if energy - self.e_min > ENERGY_RTOL * scale:
-            raise self.fail(k, f"energy rose from {self.e_min:.12g} J (t = {self.t_min:.6g} s) to "
-                               f"{energy:.12g} J, {(energy - self.e_min) / scale:.3g} of E(0) > "
-                               f"ENERGY_RTOL = {ENERGY_RTOL:g}"
-                               + (" with damping on (the dampers can only dissipate)" if self.damped else ""))
-        if not self.damped and self.e0 - energy > ENERGY_RTOL * scale:
-            raise self.fail(k, f"energy fell from {self.e0:.12g} J to {energy:.12g} J with zero damping "
-                               f"({(self.e0 - energy) / scale:.3g} of E(0) > ENERGY_RTOL = {ENERGY_RTOL:g}; "
-                               "it is conserved)")
+        rise = energy - self.e_min
+        if rise > ENERGY_RTOL * scale:
+            why = " with damping on (the dampers can only dissipate)" if self.damped else ""
+            raise self.fail(k, q=q, what=(
+                f"energy rose from {self.e_min:.12g} J (t = {self.t_min:.6g} s) to {energy:.12g} J, "
+                f"{rise / scale:.3g} of E(0) > ENERGY_RTOL = {ENERGY_RTOL:g}{why}"))
+        fall = self.e0 - energy
+        if not self.damped and fall > ENERGY_RTOL * scale:
+            raise self.fail(k, q=q, what=(
+                f"energy fell from {self.e0:.12g} J to {energy:.12g} J with zero damping ({fall / scale:.3g} "
+                f"of E(0) > ENERGY_RTOL = {ENERGY_RTOL:g}; it is conserved)"))
         if energy < self.e_min:
             self.e_min, self.t_min = energy, t
         dh = float(np.linalg.norm(momentum - self.h0))
-        if dh > MOMENTUM_RTOL * float(np.linalg.norm(self.h0)):
-            raise self.fail(k, f"angular momentum about the CM moved by {dh:.4g} N m s, "
-                               f"{dh / np.linalg.norm(self.h0):.3g} of |H(0)| > MOMENTUM_RTOL = "
-                               f"{MOMENTUM_RTOL:g} (no external torque acts: it is conserved)")
+        h0 = float(np.linalg.norm(self.h0))
+        if dh > MOMENTUM_RTOL * h0:
+            raise self.fail(k, q=q, what=(
+                f"angular momentum about the CM moved by {dh:.4g} N m s, {dh / h0:.3g} of |H(0)| > "
+                f"MOMENTUM_RTOL = {MOMENTUM_RTOL:g} (no external torque acts: it is conserved)"))
 
 
 def _real(x) -> float:
@@ -217,23 +245,27 @@ def simulate(sm: SloshModel, rpm: float = 60.0, nutation_deg: float = 1.0, durat
     record(0.0, q, v)
     health.sample(0, q, rows["e"][-1], rows["h"][-1])
     theta0 = rows["nut"][0]
-    for k in range(1, n_steps + 1):
-        try:
-            q, v = rkmk_step(model, dyn.acceleration, q, v, h, tab, chart)
-        except (RuntimeError, ValueError, np.linalg.LinAlgError) as e:  # Pinocchio/numpy on a garbage state
-            raise health.fail(k, f"the integrator step failed ({type(e).__name__}: {e})") from None
-        health.finite(k, q, v)
-        if k % every == 0 or k == n_steps:
-            record(k * h, q, v)
-            health.sample(k, q, rows["e"][-1], rows["h"][-1])
-            if bar is not None:
-                bar.update(round(k * h) - bar.n)
-            if stop_growth and theta0 > 0:
-                ratio = rows["nut"][-1] / theta0
-                if ratio > stop_growth or ratio < 1.0 / stop_growth:
-                    break
-    if bar is not None:
-        bar.close()
+    try:
+        # a diverging state is reported by the health checks, not by numpy's overflow warnings
+        with np.errstate(over="ignore", invalid="ignore"):
+            for k in range(1, n_steps + 1):
+                try:
+                    q, v = rkmk_step(model, dyn.acceleration, q, v, h, tab, chart)
+                except (RuntimeError, ValueError, np.linalg.LinAlgError) as e:  # Pinocchio/numpy, garbage state
+                    raise health.fail(k, f"the integrator step failed ({type(e).__name__}: {e})") from None
+                health.finite(k, q, v)
+                if k % every == 0 or k == n_steps:
+                    record(k * h, q, v)
+                    health.sample(k, q, rows["e"][-1], rows["h"][-1])
+                    if bar is not None:
+                        bar.update(round(k * h) - bar.n)
+                    if stop_growth and theta0 > 0:
+                        ratio = rows["nut"][-1] / theta0
+                        if ratio > stop_growth or ratio < 1.0 / stop_growth:
+                            break
+    finally:
+        if bar is not None:
+            bar.close()
     return History(
         t=np.array(rows["t"]), nutation=np.array(rows["nut"]), spin_rate=np.array(rows["spin"]),
         energy=np.array(rows["e"]), momentum=np.array(rows["h"]), linear_momentum=np.array(rows["p"]),

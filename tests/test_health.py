@@ -42,6 +42,7 @@ def when(msg: str) -> tuple[float, int]:
 
 # --- real divergences: a step far beyond the fastest mode ----------------------------------------
 
+@pytest.mark.filterwarnings("error")
 def test_step_too_large_energy_rises_with_damping_on(triana_pendulum):
     """dt = 1 s is 15 / |lambda|max: RK8 is unstable there and the energy explodes at the first step."""
     msg = stopped(lambda: sp.simulate(triana_pendulum, 60, duration=100.0, dt=1.0))
@@ -51,9 +52,10 @@ def test_step_too_large_energy_rises_with_damping_on(triana_pendulum):
     assert triana_pendulum.source in msg
 
 
+@pytest.mark.filterwarnings("error")
 def test_step_too_large_state_goes_non_finite(triana_pendulum):
     """Sampled rarely, the same blow-up is caught by the every-step check as NaN/inf, at the step it
-    happens, naming the parts of the state affected."""
+    happens, naming the parts of the state affected (and without numpy overflow warnings first)."""
     msg = stopped(lambda: sp.simulate(triana_pendulum, 60, duration=100.0, dt=2.0, samples_per_spin=0.01))
     t, k = when(msg)
     assert k <= 3 and "non-finite (NaN/inf) state of the core body (free-flyer)" in msg
@@ -220,3 +222,23 @@ def test_10000_s_damped(triana_pendulum):
     assert 0.4 < 1 - h.energy[-1] / h.energy[0] < 0.5
     assert 50 < h.nutation_deg[-1] < 60
     assert np.abs(h.linear_momentum).max() < 1e-8
+
+
+def test_spring_cut_named_when_it_is_the_cause(triana_pendulum):
+    """Undamped, swirling through 180 deg: the pivot spring's potential 1/2 theta^T K theta (theta =
+    log R) has a kink at the cut |theta| = pi when K is anisotropic (Triana: 54.74, 54.74, 0), so the
+    energy jumps there whatever the step. The message says so instead of suggesting a smaller dt."""
+    import pinocchio as pin
+    from slosh_pin.spin import stack_axes, steady_spin_velocity
+    sm = triana_pendulum.with_params(tank_pivot_damping=0.0)
+    q0 = pin.neutral(sm.model)
+    q0[7:11] = pin.Quaternion(pin.exp3(np.radians([15.0, 0, 0])) @ pin.exp3(np.radians([0, 0, 170.0]))).coeffs()
+    v0 = steady_spin_velocity(sm, stack_axes(sm), W)
+    v0[6:9] = [0, 0, 3.0]  # swirling at 3 rad/s
+    for dt in (None, 0.005):
+        with pytest.raises(sp.SloshModelError) as e:
+            sp.simulate(sm, 60, duration=20.0, q0=q0, v0=v0, stop_growth=None, dt=dt)
+        msg = str(e.value)
+        assert re.search(r"energy (rose|fell)", msg)
+        assert re.search(r"slosh joint 'tank_pivot' is turned 1[6-7]\d\.\d deg", msg)
+        assert "near the 180 deg cut" in msg and "try a smaller dt" not in msg
