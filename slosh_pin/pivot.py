@@ -8,6 +8,11 @@ vector theta = log(R) and relative angular rate omega (child frame, Pinocchio's 
 The spring term is the exact generalised force of the potential V = 1/2 theta^T K theta, so with zero
 damping the energy E = T + V is conserved exactly by the continuous dynamics. Jlog(R) = I + O(theta), so
 it equals the paper's -K theta to first order, and exactly for isotropic K (Jlog^T theta = theta).
+
+``spring="euler_xyz"`` on a ``<slosh>`` element uses x-y-z Euler angles instead, R = Rx(a) Ry(b) Rz(c)
+(swirl c last): V = 1/2 (kx a^2 + ky b^2 + kz c^2) and tau = -E^-T K (a, b, c) - C omega, with
+omega = E (a, b, c)_dot. Identical to first order; its tilt stiffness does not depend on the swirl
+angle c, which the rotation-vector law's does for K = (k, k, 0): ((c/2) / sin(c/2))^2.
 """
 from __future__ import annotations
 
@@ -32,6 +37,7 @@ class Pivots:
     damping: np.ndarray
     quat_index: np.ndarray
     rate_index: np.ndarray
+    euler: np.ndarray = None
 
     @property
     def n(self) -> int:
@@ -42,7 +48,13 @@ class Pivots:
         """[(idx_q, idx_v, (kx, ky, kz), (cx, cy, cz))] as plain Python numbers (the scalar path)."""
         return self._scalars
 
+    @property
+    def any_euler(self) -> bool:
+        return bool(self.euler is not None and np.any(self.euler))
+
     def __post_init__(self):
+        if self.euler is None:
+            object.__setattr__(self, "euler", np.zeros(len(self.idx_q), dtype=bool))
         object.__setattr__(self, "_scalars", [
             (int(a), int(b), tuple(map(float, k)), tuple(map(float, c)))
             for a, b, k, c in zip(self.idx_q, self.idx_v, self.stiffness, self.damping)])
@@ -54,7 +66,34 @@ def pivots_of(sm: SloshModel) -> Pivots:
     return Pivots(iq, iv,
                   np.array([j.stiffness for j in sm.slosh], dtype=float).reshape(-1, 3),
                   np.array([j.damping for j in sm.slosh], dtype=float).reshape(-1, 3),
-                  (iq[:, None] + np.arange(4)).reshape(-1, 4), (iv[:, None] + np.arange(3)).reshape(-1, 3))
+                  (iq[:, None] + np.arange(4)).reshape(-1, 4), (iv[:, None] + np.arange(3)).reshape(-1, 3),
+                  np.array([j.spring == "euler_xyz" for j in sm.slosh], dtype=bool))
+
+
+def euler_xyz(rot: np.ndarray) -> np.ndarray:
+    """(a, b, c) with rot = Rx(a) Ry(b) Rz(c), b in [-pi/2, pi/2] (rad)."""
+    return np.array([math.atan2(-rot[1, 2], rot[2, 2]), math.asin(max(-1.0, min(1.0, rot[0, 2]))),
+                     math.atan2(-rot[0, 1], rot[0, 0])])
+
+
+def euler_rate_matrix(angles: np.ndarray) -> np.ndarray:
+    """E with omega (child frame) = E (a, b, c)_dot for rot = Rx(a) Ry(b) Rz(c)."""
+    _, b, c = angles
+    cb, sb, cc, sc = math.cos(b), math.sin(b), math.cos(c), math.sin(c)
+    return np.array([[cb * cc, sc, 0.0], [-cb * sc, cc, 0.0], [sb, 0.0, 1.0]])
+
+
+def spring_angles(rot: np.ndarray, euler: bool) -> np.ndarray:
+    """The spring's coordinates of a joint rotation: rotation vector, or x-y-z Euler angles (rad)."""
+    return euler_xyz(rot) if euler else pin.log3(rot)
+
+
+def spring_torque(rot: np.ndarray, k: np.ndarray, euler: bool) -> np.ndarray:
+    """Spring generalised force (N m, child frame) of one joint: -dV/du for V = 1/2 x^T K x."""
+    if euler:
+        x = euler_xyz(rot)
+        return -np.linalg.solve(euler_rate_matrix(x).T, k * x)
+    return -pin.Jlog3(rot).T @ (k * pin.log3(rot))
 
 
 def _series_ok(theta: np.ndarray) -> np.ndarray:
@@ -134,9 +173,12 @@ def rotation_vectors(pv: Pivots, q: np.ndarray) -> np.ndarray:
 
 
 def spring_energy(pv: Pivots, q: np.ndarray) -> float:
-    """Potential energy 1/2 sum theta^T K theta of all pivot springs (J)."""
-    th = rotation_vectors(pv, q)
-    return 0.5 * float(np.sum(pv.stiffness * th * th))
+    """Potential energy 1/2 sum x^T K x of all pivot springs (J), x the spring's coordinates."""
+    if pv.any_euler:
+        x = np.array([spring_angles(joint_rotation(q, iq), e) for iq, e in zip(pv.idx_q, pv.euler)])
+    else:
+        x = rotation_vectors(pv, q)
+    return 0.5 * float(np.sum(pv.stiffness * x * x))
 
 
 #: Below this many slosh joints the per-joint Pinocchio calls are cheaper than numpy's per-call
@@ -149,6 +191,8 @@ def pivot_torque(pv: Pivots, q: np.ndarray, v: np.ndarray, nv: int) -> np.ndarra
 
     All joints in one vectorised step when there are many; :func:`pivot_torque_reference` (the
     per-joint ``pin.log3`` / ``pin.Jlog3`` form) otherwise. Both agree to round-off (tested)."""
+    if pv.any_euler:
+        return pivot_torque_reference(pv, q, v, nv)
     tau = np.zeros(nv)
     if pv.n < VECTORISE_FROM:
         qs, vs = q.tolist(), v.tolist()
@@ -167,12 +211,11 @@ def pivot_torque(pv: Pivots, q: np.ndarray, v: np.ndarray, nv: int) -> np.ndarra
 
 
 def pivot_torque_reference(pv: Pivots, q: np.ndarray, v: np.ndarray, nv: int) -> np.ndarray:
-    """The straightforward per-joint form of :func:`pivot_torque` with ``pin.log3`` / ``pin.Jlog3``."""
+    """The straightforward per-joint form of :func:`pivot_torque` (``pin.log3`` / ``pin.Jlog3``, or the
+    Euler-angle law where a joint asks for it)."""
     tau = np.zeros(nv)
-    for iq, iv, k, c in zip(pv.idx_q, pv.idx_v, pv.stiffness, pv.damping):
-        rot = joint_rotation(q, iq)
-        th = pin.log3(rot)
-        tau[iv:iv + 3] = -pin.Jlog3(rot).T @ (k * th) - c * v[iv:iv + 3]
+    for iq, iv, k, c, e in zip(pv.idx_q, pv.idx_v, pv.stiffness, pv.damping, pv.euler):
+        tau[iv:iv + 3] = spring_torque(joint_rotation(q, iq), k, e) - c * v[iv:iv + 3]
     return tau
 
 
@@ -184,10 +227,10 @@ def pivot_jacobians(pv: Pivots, q: np.ndarray, nv: int) -> tuple[np.ndarray, np.
     """
     dq = np.zeros((nv, nv))
     dv = np.zeros((nv, nv))
-    for iq, iv, k, c in zip(pv.idx_q, pv.idx_v, pv.stiffness, pv.damping):
+    for iq, iv, k, c, e in zip(pv.idx_q, pv.idx_v, pv.stiffness, pv.damping, pv.euler):
         dv[iv:iv + 3, iv:iv + 3] = -np.diag(c)
         rot = joint_rotation(q, iq)
-        if np.linalg.norm(pin.log3(rot)) < 1e-12:
+        if np.linalg.norm(pin.log3(rot)) < 1e-12:  # both laws: d tau / d u = -K at the neutral pose
             dq[iv:iv + 3, iv:iv + 3] = -np.diag(k)
             continue
         eps = 1e-7
@@ -195,6 +238,6 @@ def pivot_jacobians(pv: Pivots, q: np.ndarray, nv: int) -> tuple[np.ndarray, np.
             cols = []
             for s in (1.0, -1.0):
                 r = rot @ pin.exp3(s * eps * np.eye(3)[a])
-                cols.append(-pin.Jlog3(r).T @ (k * pin.log3(r)))
+                cols.append(spring_torque(r, k, e))
             dq[iv:iv + 3, iv + a] = (cols[0] - cols[1]) / (2 * eps)
     return dq, dv

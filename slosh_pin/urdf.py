@@ -37,7 +37,11 @@ from .errors import SloshModelError
 
 SLOSH_MODELS = ("pendulum", "slug")
 SUPPORTED_JOINTS = ("fixed", "floating")
-SLOSH_ATTRIBUTES = ("joint", "model", "stiffness", "damping")
+SLOSH_ATTRIBUTES = ("joint", "model", "stiffness", "damping", "spring")
+#: Pivot spring laws (README, "The URDF convention"): the rotation vector theta = log(R) (default, as
+#: specified), or x-y-z Euler angles with swirl last (the paper's Euler-angle bookkeeping; its tilt
+#: stiffness does not depend on the swirl angle).
+SPRING_LAWS = ("rotation_vector", "euler_xyz")
 
 #: Relative tolerance of the inertia checks: the builder writes 12 significant digits, so a tensor
 #: that is exactly on the boundary (a point mass, a thin rod, a flat plate) may miss it by ~1e-12.
@@ -62,6 +66,7 @@ class SloshJoint:
     idx_v: int
     stiffness: tuple[float, float, float]
     damping: tuple[float, float, float]
+    spring: str = "rotation_vector"
 
 
 @dataclass(frozen=True)
@@ -119,7 +124,7 @@ class SloshModel:
             p = params.get(j.name, {})
             k = _triple(p["stiffness"], self.source, f"{j.name}.stiffness") if "stiffness" in p else j.stiffness
             c = _triple(p["damping"], self.source, f"{j.name}.damping") if "damping" in p else j.damping
-            new.append(SloshJoint(j.name, j.model, j.joint_id, j.idx_q, j.idx_v, k, c))
+            new.append(SloshJoint(j.name, j.model, j.joint_id, j.idx_q, j.idx_v, k, c, j.spring))
         return SloshModel(self.name, self.source, self.model, tuple(new), self.link_names)
 
 
@@ -270,7 +275,11 @@ def _parse_slosh(s, joints: dict, source: str):
     if s.get("damping") is None:
         raise SloshModelError(f"{source}: <slosh joint={jn!r}>: damping is required (N m s/rad)")
     c = _triple(s.get("damping"), source, f"<slosh joint={jn!r}> damping")
-    return jn, (kind, k, c)
+    spring = s.get("spring", "rotation_vector")
+    if spring not in SPRING_LAWS:
+        raise SloshModelError(
+            f"{source}: <slosh joint={jn!r}> spring={spring!r}: must be one of {SPRING_LAWS}")
+    return jn, (kind, k, c, spring)
 
 
 def load_urdf(path: str | Path, name: str | None = None) -> SloshModel:
@@ -368,9 +377,10 @@ def load_urdf(path: str | Path, name: str | None = None) -> SloshModel:
             if j.get("type") == "fixed":
                 tasks.append((child, joint_id, placement * origin, kind, False, frame))
             else:
-                skind, k, c = slosh_specs[jn]
+                skind, k, c, spring = slosh_specs[jn]
                 jid = model.addJoint(joint_id, pin.JointModelSpherical(), placement * origin, jn)
-                slosh_joints.append(SloshJoint(jn, skind, jid, model.idx_qs[jid], model.idx_vs[jid], k, c))
+                slosh_joints.append(SloshJoint(jn, skind, jid, model.idx_qs[jid], model.idx_vs[jid], k, c,
+                                               spring))
                 body_of_joint[jid] = child
                 tasks.append((child, jid, pin.SE3.Identity(), skind, True, frame))
         stack.extend(reversed(tasks))

@@ -86,3 +86,57 @@ def test_spring_is_gradient_of_its_energy(many_tanks):
             dv = (spring_energy(pv, pin.integrate(sm.model, q, e)) -
                   spring_energy(pv, pin.integrate(sm.model, q, -e))) / (2 * eps)
             assert -dv == pytest.approx(tau[i], abs=1e-6 * max(1.0, abs(tau[i])))
+
+
+@pytest.fixture(scope="module")
+def triana_euler(tmp_path_factory):
+    text = sp.models.path("triana_pendulum").read_text().replace(
+        'damping="4.569 4.569 4.569"/>', 'damping="4.569 4.569 4.569" spring="euler_xyz"/>')
+    assert 'spring="euler_xyz"' in text
+    path = tmp_path_factory.mktemp("e") / "triana_euler.urdf"
+    path.write_text(text)
+    return sp.load(path)
+
+
+def test_euler_spring_is_gradient_of_its_energy(triana_euler):
+    sm = triana_euler.with_params(tank_pivot_stiffness=(54.74, 30.0, 7.0), tank_pivot_damping=0.0)
+    pv = pivots_of(sm)
+    assert sm.joint("tank_pivot").spring == "euler_xyz" and pv.any_euler
+    for q, _ in _random_states(sm, 20, 6):
+        tau = pivot_torque(pv, q, np.zeros(sm.model.nv), sm.model.nv)
+        for i in range(6, 9):
+            e = np.zeros(sm.model.nv)
+            e[i] = 1e-6
+            dv = (spring_energy(pv, pin.integrate(sm.model, q, e)) -
+                  spring_energy(pv, pin.integrate(sm.model, q, -e))) / 2e-6
+            assert -dv == pytest.approx(tau[i], abs=1e-6 * max(1.0, abs(tau[i])))
+
+
+def test_euler_spring_tilt_stiffness_ignores_swirl(triana_euler, triana_pendulum):
+    """A pure tilt b on top of a swirl c: the Euler law's restoring torque does not depend on c; the
+    rotation-vector law's grows like ((c/2)/sin(c/2))^2 (the second-order effect in the README)."""
+    def tilt_torque(sm, c):
+        q = pin.neutral(sm.model)
+        q[7:11] = pin.Quaternion(pin.rpy.rpyToMatrix(0, 0.01, 0) @ pin.exp3(np.array([0, 0, c]))).coeffs()
+        # rotate back into the tilt direction: torque magnitude about the tilt axis
+        return np.linalg.norm(pivot_torque(pivots_of(sm), q, np.zeros(9), 9)[6:8])
+    e0, e1 = tilt_torque(triana_euler, 0.0), tilt_torque(triana_euler, 1.5)
+    r0, r1 = tilt_torque(triana_pendulum, 0.0), tilt_torque(triana_pendulum, 1.5)
+    assert e1 == pytest.approx(e0, rel=1e-4)
+    assert r1 / r0 == pytest.approx((0.75 / np.sin(0.75)) ** 2, rel=0.01)
+
+
+def test_euler_spring_same_linearisation_conserves_energy(triana_euler, triana_pendulum):
+    assert sp.time_constant(triana_euler, 60).tau_s == pytest.approx(
+        sp.time_constant(triana_pendulum, 60).tau_s, rel=1e-12)
+    h = sp.simulate(triana_euler.with_params(tank_pivot_damping=0.0), 60, duration=200.0, stop_growth=None)
+    assert np.abs(h.energy / h.energy[0] - 1).max() < 1e-9
+
+
+def test_unknown_spring_law(tmp_path):
+    text = sp.models.path("triana_pendulum").read_text().replace(
+        'damping="4.569 4.569 4.569"/>', 'damping="4.569" spring="bungee"/>')
+    path = tmp_path / "bad.urdf"
+    path.write_text(text)
+    with pytest.raises(sp.SloshModelError, match="bungee"):
+        sp.load(path)
