@@ -101,6 +101,22 @@ def stack_axes_at(sm: SloshModel, q: np.ndarray) -> StackAxes:
     return StackAxes(float(data.Ig.mass), com, inertia, moments, axes, spin_index)
 
 
+#: The spin axis's moment and a transverse one closer than this (relative) are equal to rounding.
+DEGENERATE_RTOL = 1e-9
+
+
+def check_nutation_exists(sm: SloshModel, axes: StackAxes) -> None:
+    """Refuse a stack whose spin moment equals a transverse one (e.g. a sphere-like stack): its rigid
+    nutation frequency w |Is - IT| / IT is zero, there is no nutation mode and no time constant (the
+    linearisation would otherwise return a slosh mode's eigenvalue in its place)."""
+    for i_t in axes.i_transverse:
+        if abs(axes.i_spin - i_t) <= DEGENERATE_RTOL * max(i_t, axes.i_spin):
+            raise SloshModelError(
+                f"{sm.source}: spin moment {axes.i_spin:.9g} kg m^2 equals a transverse moment "
+                f"{i_t:.9g} kg m^2: the rigid stack has no nutation (frequency w |Is - IT| / IT = 0), "
+                "so there is no nutation time constant")
+
+
 def _tolerance(w: float, axes: StackAxes) -> float:
     return EQUILIBRIUM_RTOL * w * w * max(1.0, float(np.linalg.norm(axes.com)))
 

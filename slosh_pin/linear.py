@@ -28,7 +28,7 @@ import numpy as np
 import pinocchio as pin
 
 from .dynamics import Dynamics
-from .equilibrium import acceleration_residual, relative_equilibrium
+from .equilibrium import acceleration_residual, check_nutation_exists, relative_equilibrium
 from .errors import SloshModelError
 from .pivot import pivot_jacobians, pivot_torque
 from .spin import StackAxes, stack_axes, steady_spin_velocity
@@ -96,6 +96,7 @@ def linearize(sm: SloshModel, w: float, axes: StackAxes | None = None) -> Linear
     axes, q, v = eq.axes, eq.q, eq.v
     from .timeconst import check_stable_spin  # (timeconst imports this module)
     check_stable_spin(sm, axes)
+    check_nutation_exists(sm, axes)
     model = sm.model
     a = state_matrix(sm, q, v, dyn)
     lam, vec = np.linalg.eig(a)

@@ -306,6 +306,23 @@ def test_intermediate_axis_really_is_unstable(tmp_path):
     assert h.nutation_deg.max() < 1.0
 
 
+@pytest.mark.parametrize("moments", [(1000.0, 1000.0, 1000.0), (1000.0, 1200.0, 1000.0)])
+def test_spin_moment_equal_to_a_transverse_one_refused(tmp_path, moments):
+    """A sphere-like stack (Is = IT) has no nutation at all: its 'nutation mode' would be a slosh mode
+    (it used to report tau = -0.4995 s with a participation of 0.0009)."""
+    sm = _triaxial(tmp_path, moments)
+    with pytest.raises(SloshModelError) as e:
+        sp.time_constant(sm, 60)
+    msg = str(e.value)
+    assert "equals a transverse moment" in msg and "no nutation" in msg and sm.source in msg
+
+
+def test_nearly_degenerate_stack_still_answers(tmp_path):
+    """Is 1e-6 away from IT is a real (if slow) nutation: a time constant, consistent in sign."""
+    assert sp.time_constant(_triaxial(tmp_path, (1000.0, 1000.0, 999.999)), 60).tau_s > 1e6
+    assert sp.time_constant(_triaxial(tmp_path, (1000.0, 1000.0, 1000.001), "b.urdf"), 60).tau_s < -1e6
+
+
 @pytest.mark.parametrize("argv, expected", [
     (["timeconst", "nowhere.urdf"], "no such file"),
     (["timeconst", "triana_slug", "--rpm", "0"], "rpm=0.0"),
