@@ -36,7 +36,7 @@ import pinocchio as pin
 
 from .dynamics import Dynamics
 from .errors import SloshModelError
-from .pivot import pivot_torque, rotation_vectors, spring_energy
+from .pivot import euler_xyz, joint_rotation, pivot_torque, rotation_vectors, spring_energy
 from .spin import StackAxes, initial_state, stack_axes, steady_spin_velocity
 from .urdf import SloshModel
 
@@ -47,9 +47,10 @@ MAX_ITERATIONS = 100
 #: Largest joint rotation (rad) per Newton step: keeps the first steps of a large swing-out in the
 #: region where the local quadratic model means something.
 MAX_STEP = 0.5
-#: Beyond this rotation angle (rad) the pivot spring's log-map potential has its cut at pi: a solution
-#: there is not one the spring model represents.
-MAX_DEFLECTION = 0.95 * math.pi
+#: Fraction of the way to its spring law's singular set a sprung joint may go (the rotation-vector
+#: law's cut at |theta| = pi; the Euler law's gimbal lock at |b| = pi/2 and wrap at |a|, |c| = pi):
+#: there the spring torque jumps or blows up and the model does not hold.
+SPRING_MARGIN = 0.95
 
 
 @dataclass(frozen=True)
@@ -84,6 +85,32 @@ class RelativeEquilibrium:
             return initial_state(sm, self.w, nutation_deg, self.axes)
         _, v = initial_state(sm, self.w, nutation_deg, self.axes)  # validates nutation_deg; v uses axes
         return self.q.copy(), v
+
+
+def spring_singularity(sm: SloshModel, q: np.ndarray, margin: float = SPRING_MARGIN) -> str:
+    """Which sprung slosh joint, if any, is within ``margin`` of its spring law's singular set, and
+    why that matters; "" when none is. Joints without stiffness have no spring to break."""
+    for j in sm.slosh:
+        if not max(j.stiffness) > 0:
+            continue
+        rot = joint_rotation(q, j.idx_q)
+        if getattr(j, "spring", "rotation_vector") == "euler_xyz":
+            a, b, c = euler_xyz(rot)
+            if abs(b) > margin * math.pi / 2:
+                return (f"slosh joint {j.name!r} is at Euler angle b = {math.degrees(b):.1f} deg, near the "
+                        f"90 deg gimbal lock of its x-y-z Euler-angle pivot spring, where the spring torque "
+                        f"(stiffness {j.stiffness} N m/rad) grows without bound")
+            if max(abs(a), abs(c)) > margin * math.pi:
+                return (f"slosh joint {j.name!r} is at Euler angles ({math.degrees(a):.1f}, "
+                        f"{math.degrees(c):.1f}) deg about x, z, near the 180 deg wrap of its Euler-angle "
+                        f"pivot spring, where the spring torque (stiffness {j.stiffness} N m/rad) jumps")
+            continue
+        angle = float(np.linalg.norm(pin.log3(rot)))
+        if angle > margin * math.pi:
+            return (f"slosh joint {j.name!r} is turned {math.degrees(angle):.1f} deg from its neutral pose, "
+                    f"near the 180 deg cut of its pivot spring's rotation-vector potential, where the spring "
+                    f"torque (stiffness {j.stiffness} N m/rad) jumps")
+    return ""
 
 
 def stack_axes_at(sm: SloshModel, q: np.ndarray) -> StackAxes:
@@ -243,11 +270,10 @@ def relative_equilibrium(sm: SloshModel, w: float, axes: StackAxes | None = None
             alpha *= 0.5
         q, energy = trial, e_trial
         theta = rotation_vectors(dyn.pivots, q)
-        angles = np.linalg.norm(theta, axis=1)
-        stiff = np.array([max(j.stiffness) > 0 for j in sm.slosh])
-        if np.any(stiff & (angles > MAX_DEFLECTION)):
-            raise _refuse(sm, prob, f"the search reached a rotation of {angles.max():.3g} rad, past the "
-                                    "cut of the pivot spring's potential at pi")
+        singular = spring_singularity(sm, q)
+        if singular:
+            raise _refuse(sm, prob, f"the search reached a pose where the spring model does not hold: "
+                                    f"{singular}")
         axes, v = prob.state(q)
         resid = acceleration_residual(dyn, q, v)
         if resid <= _tolerance(w, axes):

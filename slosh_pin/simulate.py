@@ -7,12 +7,12 @@ import numpy as np
 import pinocchio as pin
 
 from .dynamics import Dynamics
-from .equilibrium import relative_equilibrium
+from .equilibrium import relative_equilibrium, spring_singularity
 from .errors import SloshModelError
 from .history import History
 from .integrate import LieChart, rkmk_step, tableau
 from .linear import linearize
-from .pivot import pivots_of, rotation_vectors
+from .pivot import rotation_vectors
 from .spin import check_rpm, nutation_angle
 from .urdf import SloshModel
 
@@ -42,8 +42,8 @@ QUATERNION_TOL = 1e-9
 ENERGY_RTOL = 1e-6
 #: Angular momentum about the CM may not move by more than MOMENTUM_RTOL |H(0)| (no external torque).
 MOMENTUM_RTOL = 1e-6
-#: A sprung slosh joint turned further than this (rad) is near its spring's cut at pi (see _Health).
-NEAR_CUT = 0.9 * math.pi
+#: A sprung slosh joint this fraction of the way to its spring law's singular set is near it (_Health).
+NEAR_CUT = 0.9
 
 
 class _Health:
@@ -59,7 +59,6 @@ class _Health:
             for j in sm.slosh]
         self.quat = np.array([np.arange(3, 7)] + [np.arange(j.idx_q, j.idx_q + 4) for j in sm.slosh])
         self.damped = any(c > 0 for j in sm.slosh for c in j.damping)
-        self.pivots = pivots_of(sm)
         self.e0 = self.e_min = self.t_min = self.h0 = None
 
     def fail(self, k: int, what: str, q: np.ndarray | None = None) -> SloshModelError:
@@ -84,20 +83,14 @@ class _Health:
             f"accuracy; {hint}")
 
     def _near_cut(self, q) -> str:
-        """Why a failure is the pivot spring's fault: a sprung joint turned close to pi, where the
-        potential 1/2 theta^T K theta of the rotation vector theta = log(R) has its cut (theta jumps to
-        the opposite side; with anisotropic K the potential has a kink and the spring torque jumps)."""
+        """Why a failure is the pivot spring's fault: a sprung joint close to its spring law's singular
+        set (the rotation vector's cut at pi, the Euler angles' gimbal lock), where the spring torque
+        jumps or blows up whatever the step."""
         if q is None or not np.isfinite(q).all():
             return ""
-        angles = np.linalg.norm(rotation_vectors(self.pivots, q), axis=1)
-        for j, a in zip(self.sm.slosh, angles):
-            log_law = getattr(j, "spring", "rotation_vector") == "rotation_vector"
-            if a > NEAR_CUT and max(j.stiffness) > 0 and log_law:
-                return (f"slosh joint {j.name!r} is turned {math.degrees(a):.1f} deg from its neutral pose, "
-                        f"near the 180 deg cut of its pivot spring's rotation-vector potential, where the "
-                        f"spring torque (stiffness {j.stiffness} N m/rad) jumps: the spring model does not "
-                        "hold there (give the swirl axis some damping or stiffness, or start closer to rest)")
-        return ""
+        why = spring_singularity(self.sm, q, NEAR_CUT)
+        return why + (": the spring model does not hold there (give the swirl axis some damping or "
+                      "stiffness, or start closer to rest)" if why else "")
 
     def finite(self, k: int, q: np.ndarray, v: np.ndarray) -> None:
         """Every step (a few microseconds against a step's ~0.3 ms): the state is finite."""

@@ -420,10 +420,10 @@ def _check_moving_bodies(sm: SloshModel, body_of_joint: dict[int, str]) -> None:
         if eig is None or not np.all(np.isfinite(eig)):
             raise SloshModelError(f"{sm.source}: {what}: mass properties overflow (values too large)")
         if not eig[2] > 0 or eig[0] <= SINGULAR_RTOL * eig[2]:
+            hint = "" if jid == 1 else " (a point-mass pendulum needs a moment of inertia about its arm)"
             raise SloshModelError(
                 f"{sm.source}: {what}: rotational inertia is singular (principal moments "
-                f"{_moments(eig)} kg m^2): a body free to turn needs inertia about every axis (a "
-                "point-mass pendulum needs a moment of inertia about its arm)")
+                f"{_moments(eig)} kg m^2): a body free to turn needs inertia about every axis{hint}")
 
 
 def _check_slug(sm: SloshModel, sj: SloshJoint) -> None:

@@ -242,3 +242,21 @@ def test_spring_cut_named_when_it_is_the_cause(triana_pendulum):
         assert re.search(r"energy (rose|fell)", msg)
         assert re.search(r"slosh joint 'tank_pivot' is turned 1[6-7]\d\.\d deg", msg)
         assert "near the 180 deg cut" in msg and "try a smaller dt" not in msg
+
+
+def test_same_swirl_with_the_euler_spring_conserves_energy(tmp_path):
+    """The cross-check: the same start with the x-y-z Euler-angle spring (tilt stiffness independent of
+    the swirl, no swirl stiffness: no kink at 180 deg) swirls through the wrap conserving energy."""
+    import pinocchio as pin
+    from slosh_pin.spin import stack_axes, steady_spin_velocity
+    text = sp.models.path("triana_pendulum").read_text()
+    path = tmp_path / "euler.urdf"
+    path.write_text(text.replace('model="pendulum"', 'model="pendulum" spring="euler_xyz"'))
+    sm = sp.load(path).with_params(tank_pivot_damping=0.0)
+    q0 = pin.neutral(sm.model)
+    q0[7:11] = pin.Quaternion(pin.exp3(np.radians([15.0, 0, 0])) @ pin.exp3(np.radians([0, 0, 170.0]))).coeffs()
+    v0 = steady_spin_velocity(sm, stack_axes(sm), W)
+    v0[6:9] = [0, 0, 3.0]
+    h = sp.simulate(sm, 60, duration=20.0, q0=q0, v0=v0, stop_growth=None)
+    assert np.degrees(np.linalg.norm(h.joint_angles[:, 0], axis=1)).max() > 179.0
+    assert np.abs(h.energy - h.energy[0]).max() / h.energy[0] < 1e-11
