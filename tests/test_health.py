@@ -200,7 +200,7 @@ LONG = pytest.mark.skipif(not os.environ.get("SLOSH_PIN_LONG"),
 @pytest.mark.slow
 @LONG
 def test_10000_s_undamped(triana_pendulum):
-    """Measured: |dE|/E 8.2e-14, |dH|/|H| 4.2e-14, nutation 0.9984..1.0000 deg, quaternions 2e-16."""
+    """Measured: |dE|/E 5.6e-14, |dH|/|H| 4.7e-14, nutation 0.9984..1.0000 deg, quaternions 2e-16."""
     h = sp.simulate(triana_pendulum.with_params(tank_pivot_damping=0.0), 60, duration=10000.0,
                     stop_growth=None)
     assert h.t[-1] == pytest.approx(10000.0, abs=h.dt)
@@ -213,7 +213,7 @@ def test_10000_s_undamped(triana_pendulum):
 @pytest.mark.slow
 @LONG
 def test_10000_s_damped(triana_pendulum):
-    """Nominal damping, run to 55 deg of nutation (energy -46%): measured |dH|/|H| 3.5e-13, energy
+    """Nominal damping, run to 55 deg of nutation (energy -46%): measured |dH|/|H| 8.0e-13, energy
     falling at every sample, |p| 9e-10 kg m/s."""
     h = sp.simulate(triana_pendulum, 60, duration=10000.0, stop_growth=None)
     assert h.t[-1] == pytest.approx(10000.0, abs=h.dt)

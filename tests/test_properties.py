@@ -8,7 +8,9 @@ of three kinds, each with random mass, size, inertia, stiffness and damping, at 
   softening, so that the pendulum stays on the axis;
 * off-axis radial pendulums (pivot off the axis, arm pointing away from it): their products of inertia
   tilt the stack's principal axis, so most of these go through the relative-equilibrium search;
-* spherical slugs anywhere in the stack (CM at the pivot, isotropic inertia).
+* spherical slugs anywhere in the stack (CM at the pivot, isotropic inertia);
+
+and pendulum springs on the rotation vector (the default) or on x-y-z Euler angles.
 
 Properties: zero damping -> energy and angular momentum conserved; damping -> momentum conserved and
 energy non-increasing; prolate -> nutation grows, oblate -> decays; linear and simulated tau within 2%
@@ -128,7 +130,10 @@ def spinner(draw, shape=None, kinds=None, max_bodies=4):
     core = builder.core_for_totals("core", draw(num(500.0, 3000.0)), (0, 0, zc),
                                    (it1, it2, ratio * it1), tanks)
     path = _DIR / f"s{next(_COUNT)}.urdf"
-    path.write_text(builder.write_urdf("random", core, tanks))
+    text = builder.write_urdf("random", core, tanks)
+    if draw(st.booleans()):  # the optional x-y-z Euler-angle pivot spring instead of the rotation vector
+        text = text.replace('model="pendulum"', 'model="pendulum" spring="euler_xyz"')
+    path.write_text(text)
     note(path.read_text())
     try:
         sm = sp.load(path)
