@@ -48,7 +48,8 @@ def test_step_too_large_energy_rises_with_damping_on(triana_pendulum):
     msg = stopped(lambda: sp.simulate(triana_pendulum, 60, duration=100.0, dt=1.0))
     assert when(msg) == (1.0, 1)
     assert "energy rose from 11359.356" in msg and "with damping on" in msg
-    assert "14.7 / |lambda|max, the default 0.4 / |lambda|max" in msg
+    from slosh_pin.simulate import STEP_FACTOR
+    assert f"14.7 / |lambda|max, the default {STEP_FACTOR['rk8']} / |lambda|max" in msg
     assert triana_pendulum.source in msg
 
 
@@ -257,6 +258,7 @@ def test_same_swirl_with_the_euler_spring_conserves_energy(tmp_path):
     q0[7:11] = pin.Quaternion(pin.exp3(np.radians([15.0, 0, 0])) @ pin.exp3(np.radians([0, 0, 170.0]))).coeffs()
     v0 = steady_spin_velocity(sm, stack_axes(sm), W)
     v0[6:9] = [0, 0, 3.0]
-    h = sp.simulate(sm, 60, duration=20.0, q0=q0, v0=v0, stop_growth=None)
+    h = sp.simulate(sm, 60, duration=20.0, q0=q0, v0=v0, stop_growth=None, samples_per_spin=64,
+                    dt=0.02)  # fine enough to sample the pass within 1 deg of the wrap
     assert np.degrees(np.linalg.norm(h.joint_angles[:, 0], axis=1)).max() > 179.0
     assert np.abs(h.energy - h.energy[0]).max() / h.energy[0] < 1e-11

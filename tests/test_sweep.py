@@ -53,8 +53,8 @@ def test_dead_worker_loses_only_its_point(triana_pendulum):
 
 
 def test_failing_point_is_reported_not_dropped(triana_slug):
-    # 0.8 s of simulation is too short to fit: each point fails with a message, none is dropped
-    rows = sweep(triana_slug, {"rpm": [60.0, 68.0]}, method="simulate", workers=1, duration=0.8)
+    # 0.3 s of simulation is too short to fit: each point fails with a message, none is dropped
+    rows = sweep(triana_slug, {"rpm": [60.0, 68.0]}, method="simulate", workers=1, duration=0.3)
     assert len(rows) == 2
     assert all("cannot fit" in r["error"] and math.isnan(r["tau_s"]) for r in rows)
 
