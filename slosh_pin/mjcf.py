@@ -64,6 +64,7 @@ import numpy as np
 
 from .errors import SloshModelError
 from .fit import Fit, fit_time_constant
+from .spin import StackAxes
 from .units import rpm_to_rad_s
 
 #: MuJoCo's own bound (mjMINVAL) below which a moving body's principal moment is "zero".
@@ -290,29 +291,9 @@ def compile_model(model, timestep: float = 2e-3, pivot: str = "auto"):
         raise SloshModelError(f"{getattr(model, 'source', model)}: MuJoCo rejected the MJCF: {e}") from None
 
 
-@dataclass(frozen=True)
-class MjAxes:
-    """Mass properties of the MuJoCo model at qpos0 (slosh bodies at rest), root-body = world frame:
-    total mass (kg), CM (m), inertia about the CM (kg m^2), principal moments and axes (columns),
-    index of the spin axis (the principal axis nearest the root z)."""
-    mass: float
-    com: np.ndarray
-    inertia: np.ndarray
-    moments: np.ndarray
-    axes: np.ndarray
-    spin_index: int
-
-    @property
-    def spin(self) -> np.ndarray:
-        return self.axes[:, self.spin_index]
-
-    @property
-    def transverse(self) -> np.ndarray:
-        return self.axes[:, [i for i in range(3) if i != self.spin_index][0]]
-
-
-def mass_properties(m) -> MjAxes:
-    """Whole-stack mass properties from MuJoCo's own bodies at qpos0 (independent of Pinocchio)."""
+def mass_properties(m) -> StackAxes:
+    """Whole-stack mass properties from MuJoCo's own bodies at qpos0 (independent of Pinocchio), in
+    the same plain container as :func:`slosh_pin.spin.stack_axes` (root-body = world frame)."""
     import mujoco
     d = mujoco.MjData(m)
     mujoco.mj_forward(m, d)
@@ -326,10 +307,10 @@ def mass_properties(m) -> MjAxes:
     spin_index = int(np.argmax(np.abs(axes[2, :])))
     if axes[2, spin_index] < 0:
         axes[:, spin_index] *= -1
-    return MjAxes(float(m.body_subtreemass[1]), com, inertia, moments, axes, spin_index)
+    return StackAxes(float(m.body_subtreemass[1]), com, inertia, moments, axes, spin_index)
 
 
-def initial_state(m, w: float, nutation_deg: float = 1.0, axes: MjAxes | None = None):
+def initial_state(m, w: float, nutation_deg: float = 1.0, axes: StackAxes | None = None):
     """(qpos, qvel): rest pose spinning at ``w`` rad/s about the spin axis through the CM, plus a
     transverse rate for an initial nutation of ``nutation_deg``: tan(theta) = I_t w_t / (I_s w).
 

@@ -43,6 +43,15 @@ def _plt():
     return plt
 
 
+def _save(plt, fig, ax, path: Path) -> None:
+    """Grid, legend, layout, write the PNG, free the figure."""
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 def _variant(tmp: Path, name: str, text: str):
     p = tmp / f"{name}.urdf"
     p.write_text(text)
@@ -94,11 +103,7 @@ def compute(out: Path, progress: bool = False, workers: int | None = None) -> di
         tt = np.array([f.t_start, f.t_end])
         axp.semilogy(tt, np.degrees(f.theta0 * np.exp(tt / f.tau_s)), "k--", lw=0.8)
     axp.set(xlabel="time, s", ylabel="nutation angle, deg", title="Fig. 4: Triana at 60 rpm (fits dashed)")
-    axp.grid(True, which="both", alpha=0.3)
-    axp.legend()
-    fig.tight_layout()
-    fig.savefig(out / "fig4_slug_vs_pendulum.png", dpi=120)
-    plt.close(fig)
+    _save(plt, fig, axp, out / "fig4_slug_vs_pendulum.png")
     write_csv([{"t_s": t, "nutation_deg": n} for t, n in zip(h_pend.t, h_pend.nutation_deg)],
               out / "fig4_pendulum_history.csv")
     write_csv([{"t_s": t, "nutation_deg": n} for t, n in zip(h_slug.t, h_slug.nutation_deg)],
@@ -119,11 +124,7 @@ def compute(out: Path, progress: bool = False, workers: int | None = None) -> di
     axp.plot(h_gen.t, h_gen.nutation_deg, label=f"general model (Pinocchio): tau = {res['fig3']['general']:.2f} s")
     axp.plot(t2b, np.degrees(n2b), "--", label=f"2-body eqs (2b),(2c): tau = {res['fig3']['two_body']:.2f} s")
     axp.set(xlabel="time, s", ylabel="nutation angle, deg", title="Fig. 3: spherical slug at 68 rpm, c_F")
-    axp.grid(True, alpha=0.3)
-    axp.legend()
-    fig.tight_layout()
-    fig.savefig(out / "fig3_general_vs_2body.png", dpi=120)
-    plt.close(fig)
+    _save(plt, fig, axp, out / "fig3_general_vs_2body.png")
 
     # Fig. 5: tau vs pivot damping (linear), minimum; a few simulate points as a check
     rows = sweep(pend, {"tank_pivot.damping": "0.5:100:200:log"}, workers=workers, progress=progress)
@@ -143,11 +144,7 @@ def compute(out: Path, progress: bool = False, workers: int | None = None) -> di
     axp.axvline(4.569, color="gray", ls=":", label="nominal c = 4.569")
     axp.set(xlabel="pivot damping c, N m s/rad", ylabel="time constant, s", ylim=(0, 6000),
             title="Fig. 5: Triana pendulum, 60 rpm")
-    axp.grid(True, which="both", alpha=0.3)
-    axp.legend()
-    fig.tight_layout()
-    fig.savefig(out / "fig5_damping.png", dpi=120)
-    plt.close(fig)
+    _save(plt, fig, axp, out / "fig5_damping.png")
 
     # Fig. 6: tau vs pivot stiffness: 3-DOF; swirl locked (stiff z); near-zero pendulum spin inertia
     with tempfile.TemporaryDirectory() as td:
@@ -191,11 +188,7 @@ def compute(out: Path, progress: bool = False, workers: int | None = None) -> di
     axp.axvline(54.74, color="gray", ls=":", label="nominal k = 54.74")
     axp.set(xlabel="pivot stiffness k (x, y), N m/rad", ylabel="time constant, s",
             title="Fig. 6: Triana pendulum, 60 rpm")
-    axp.grid(True, which="both", alpha=0.3)
-    axp.legend()
-    fig.tight_layout()
-    fig.savefig(out / "fig6_stiffness.png", dpi=120)
-    plt.close(fig)
+    _save(plt, fig, axp, out / "fig6_stiffness.png")
 
     # tau vs spin rate
     rpms = "30:90:61"
@@ -209,11 +202,7 @@ def compute(out: Path, progress: bool = False, workers: int | None = None) -> di
         axp.semilogy([r["rpm"] for r in v], [r["tau_s"] for r in v], label=label)
     axp.semilogy(wr, flat, "--", label="Flatley tau_min (c = c_F(w))")
     axp.set(xlabel="spin rate, rpm", ylabel="time constant, s", title="Time constant vs spin rate")
-    axp.grid(True, which="both", alpha=0.3)
-    axp.legend()
-    fig.tight_layout()
-    fig.savefig(out / "spin_rate.png", dpi=120)
-    plt.close(fig)
+    _save(plt, fig, axp, out / "spin_rate.png")
     res["spin_rate"] = {k: {r["rpm"]: r["tau_s"] for r in v if r["rpm"] in (52.0, 60.0, 68.0)}
                         for k, v in sr.items()}
     return res
