@@ -113,6 +113,31 @@ def spring_singularity(sm: SloshModel, q: np.ndarray, margin: float = SPRING_MAR
     return ""
 
 
+def spring_cut_crossed(sm: SloshModel, q_before: np.ndarray, q_after: np.ndarray) -> str:
+    """Which sprung slosh joint, if any, passed through its spring's cut between two poses (its
+    rotation vector, or Euler angle a or c, flipped sign near 180 deg); "" when none did."""
+    for j in sm.slosh:
+        if not max(j.stiffness) > 0:
+            continue
+        r0, r1 = joint_rotation(q_before, j.idx_q), joint_rotation(q_after, j.idx_q)
+        if getattr(j, "spring", "rotation_vector") == "euler_xyz":
+            e0, e1 = euler_xyz(r0), euler_xyz(r1)
+            flipped = [i for i in (0, 2) if abs(e0[i]) > math.pi / 2 and abs(e1[i]) > math.pi / 2
+                       and e0[i] * e1[i] < 0]
+            if flipped:
+                return (f"slosh joint {j.name!r} passed through the 180 deg wrap of its Euler-angle pivot "
+                        f"spring (angle {'xyz'[flipped[0]]}), where the spring torque (stiffness "
+                        f"{j.stiffness} N m/rad) jumps")
+            continue
+        t0, t1 = pin.log3(r0), pin.log3(r1)
+        if min(np.linalg.norm(t0), np.linalg.norm(t1)) > math.pi / 2 and float(t0 @ t1) < 0:
+            return (f"slosh joint {j.name!r} passed through the 180 deg cut of its pivot spring's "
+                    f"rotation-vector potential (from {math.degrees(np.linalg.norm(t0)):.1f} deg round to "
+                    f"{math.degrees(np.linalg.norm(t1)):.1f} deg), where the spring torque (stiffness "
+                    f"{j.stiffness} N m/rad) jumps")
+    return ""
+
+
 def stack_axes_at(sm: SloshModel, q: np.ndarray) -> StackAxes:
     """:func:`slosh_pin.spin.stack_axes` for the stack in pose ``q`` (same axis and sign conventions)."""
     model = sm.model

@@ -7,7 +7,7 @@ import numpy as np
 import pinocchio as pin
 
 from .dynamics import Dynamics
-from .equilibrium import relative_equilibrium, spring_singularity
+from .equilibrium import relative_equilibrium, spring_cut_crossed, spring_singularity
 from .errors import SloshModelError
 from .history import History
 from .integrate import LieChart, rkmk_step, tableau
@@ -18,7 +18,10 @@ from .urdf import SloshModel
 
 #: h * |lambda_max| per integrator: the step is chosen from the model's fastest mode. At these values the
 #: integrator's own amplitude error on the nutation mode is < 1e-4 of the physical growth rate for the
-#: bundled models (tests/test_integrator.py proves convergence).
+#: bundled models (tests/test_integrator.py proves convergence), and with zero damping energy and
+#: momentum drift < 1e-8 over 1000 s (tests/test_conservation.py). Larger rk8 factors fit the bundled
+#: taus just as well (1.0: to 1e-8) but fail the health tolerances on random stacks with large motions
+#: (tests/test_properties.py at 0.6), so 0.4 stays the default; pass dt= to go faster.
 STEP_FACTOR = {"rk4": 0.1, "rk8": 0.4}
 
 
@@ -60,6 +63,7 @@ class _Health:
         self.quat = np.array([np.arange(3, 7)] + [np.arange(j.idx_q, j.idx_q + 4) for j in sm.slosh])
         self.damped = any(c > 0 for j in sm.slosh for c in j.damping)
         self.e0 = self.e_min = self.t_min = self.h0 = None
+        self.q_prev = None  # the pose at the previous sample
 
     def fail(self, k: int, what: str, q: np.ndarray | None = None) -> SloshModelError:
         near_cut = self._near_cut(q)
@@ -89,6 +93,8 @@ class _Health:
         if q is None or not np.isfinite(q).all():
             return ""
         why = spring_singularity(self.sm, q, NEAR_CUT)
+        if not why and self.q_prev is not None:  # passed through it between two samples
+            why = spring_cut_crossed(self.sm, self.q_prev, q)
         return why + (": the spring model does not hold there (give the swirl axis some damping or "
                       "stiffness, or start closer to rest)" if why else "")
 
@@ -111,7 +117,7 @@ class _Health:
         t = k * self.h
         if self.e0 is None:
             self.e0 = self.e_min = energy
-            self.t_min, self.h0 = t, momentum.copy()
+            self.t_min, self.h0, self.q_prev = t, momentum.copy(), q.copy()
             return
         scale = abs(self.e0)
         rise = energy - self.e_min
@@ -133,6 +139,7 @@ class _Health:
             raise self.fail(k, q=q, what=(
                 f"angular momentum about the CM moved by {dh:.4g} N m s, {dh / h0:.3g} of |H(0)| > "
                 f"MOMENTUM_RTOL = {MOMENTUM_RTOL:g} (no external torque acts: it is conserved)"))
+        self.q_prev = q.copy()
 
 
 def _real(x) -> float:
@@ -211,23 +218,31 @@ def simulate(sm: SloshModel, rpm: float = 60.0, nutation_deg: float = 1.0, durat
     every = max(1, int(round(2 * math.pi / w / samples_per_spin / h)))
     spin_axis = axes.spin
 
-    rows: dict[str, list] = {k: [] for k in ("t", "nut", "spin", "e", "h", "p", "th", "om", "q", "v")}
     pv = dyn.pivots
     iv = np.concatenate([np.arange(i, i + 3) for i in pv.idx_v]) if pv.n else np.zeros(0, int)
+    # History memory is bounded and allocated once: one row per recorded sample, never per stage
+    n_rec = n_steps // every + 2
+    rec = {"t": np.empty(n_rec), "nut": np.empty(n_rec), "spin": np.empty(n_rec), "e": np.empty(n_rec),
+           "h": np.empty((n_rec, 3)), "p": np.empty((n_rec, 3)), "th": np.empty((n_rec, pv.n, 3)),
+           "om": np.empty((n_rec, pv.n, 3)), "q": np.empty((n_rec, model.nq)), "v": np.empty((n_rec, model.nv))}
+    count = 0
 
     def record(t, q, v):
+        nonlocal count
+        i = count
         p, hw = dyn.momentum(q, v)
         rot = dyn.base_rotation(q)
-        rows["t"].append(t)
-        rows["nut"].append(nutation_angle(rot.T @ hw, spin_axis))
-        rows["spin"].append(float(v[3:6] @ spin_axis))
-        rows["e"].append(dyn.energy(q, v))
-        rows["h"].append(hw)
-        rows["p"].append(p)
-        rows["th"].append(rotation_vectors(pv, q))
-        rows["om"].append(v[iv].reshape(-1, 3))
-        rows["q"].append(q.copy())
-        rows["v"].append(v.copy())
+        rec["t"][i] = t
+        rec["nut"][i] = nutation_angle(rot.T @ hw, spin_axis)
+        rec["spin"][i] = v[3:6] @ spin_axis
+        rec["e"][i] = dyn.energy(q, v)
+        rec["h"][i] = hw
+        rec["p"][i] = p
+        rec["th"][i] = rotation_vectors(pv, q)
+        rec["om"][i] = v[iv].reshape(-1, 3)
+        rec["q"][i] = q
+        rec["v"][i] = v
+        count += 1
 
     bar = None
     if progress:
@@ -236,8 +251,8 @@ def simulate(sm: SloshModel, rpm: float = 60.0, nutation_deg: float = 1.0, durat
     health = _Health(sm, w, h, n_steps, dt is not None, integrator)
     q, v = q0.copy(), v0.copy()
     record(0.0, q, v)
-    health.sample(0, q, rows["e"][-1], rows["h"][-1])
-    theta0 = rows["nut"][0]
+    health.sample(0, q, rec["e"][0], rec["h"][0])
+    theta0 = rec["nut"][0]
     try:
         # a diverging state is reported by the health checks, not by numpy's overflow warnings
         with np.errstate(over="ignore", invalid="ignore"):
@@ -249,21 +264,20 @@ def simulate(sm: SloshModel, rpm: float = 60.0, nutation_deg: float = 1.0, durat
                 health.finite(k, q, v)
                 if k % every == 0 or k == n_steps:
                     record(k * h, q, v)
-                    health.sample(k, q, rows["e"][-1], rows["h"][-1])
+                    health.sample(k, q, rec["e"][count - 1], rec["h"][count - 1])
                     if bar is not None:
                         bar.update(round(k * h) - bar.n)
                     if stop_growth and theta0 > 0:
-                        ratio = rows["nut"][-1] / theta0
+                        ratio = rec["nut"][count - 1] / theta0
                         if ratio > stop_growth or ratio < 1.0 / stop_growth:
                             break
     finally:
         if bar is not None:
             bar.close()
+    cut = {key: arr[:count].copy() for key, arr in rec.items()}  # copies: the unused tail is freed
     return History(
-        t=np.array(rows["t"]), nutation=np.array(rows["nut"]), spin_rate=np.array(rows["spin"]),
-        energy=np.array(rows["e"]), momentum=np.array(rows["h"]), linear_momentum=np.array(rows["p"]),
-        joint_angles=np.array(rows["th"]).reshape(len(rows["t"]), pv.n, 3),
-        joint_rates=np.array(rows["om"]).reshape(len(rows["t"]), pv.n, 3),
-        q=np.array(rows["q"]), v=np.array(rows["v"]), spin_axis=spin_axis,
+        t=cut["t"], nutation=cut["nut"], spin_rate=cut["spin"], energy=cut["e"], momentum=cut["h"],
+        linear_momentum=cut["p"], joint_angles=cut["th"], joint_rates=cut["om"], q=cut["q"], v=cut["v"],
+        spin_axis=spin_axis,
         joint_names=tuple(j.name for j in sm.slosh), model=sm.name, source=sm.source, w=w, dt=h,
         integrator=integrator)

@@ -262,3 +262,30 @@ def test_same_swirl_with_the_euler_spring_conserves_energy(tmp_path):
                     dt=0.02)  # fine enough to sample the pass within 1 deg of the wrap
     assert np.degrees(np.linalg.norm(h.joint_angles[:, 0], axis=1)).max() > 179.0
     assert np.abs(h.energy - h.energy[0]).max() / h.energy[0] < 1e-11
+
+
+FOUND_BY_PROPERTIES = """<?xml version="1.0"?>
+<robot name="random">
+  <link name="core"><inertial><origin xyz="0 0 -0.0110070850202"/><mass value="494"/>
+    <inertia ixx="995.0124146" ixy="0" ixz="0" iyy="995.0124146" iyz="0" izz="1499.875"/></inertial></link>
+  <link name="b0"><inertial><origin xyz="0 0 -0.09375"/><mass value="6"/>
+    <inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0.125"/></inertial></link>
+  <joint name="j0" type="floating"><parent link="core"/><child link="b0"/><origin xyz="0 0 1"/></joint>
+  <slosh joint="j0" model="pendulum" stiffness="0.104093483918" damping="0"/>
+</robot>"""
+
+
+@pytest.mark.parametrize("dt", [0.126, 0.084])
+def test_spring_cut_crossed_between_samples_is_named(tmp_path, dt):
+    """Found by tests/test_properties.py (deep profile): an undamped weak-spring pendulum whipped round
+    through 180 deg at t = 3.9 s; by the next sample it is back at 157 deg, so the pose alone does not
+    show the cut. The jump in energy and momentum there (~1e-6 of E and |H| even at a 6x smaller step)
+    is traced to the crossing."""
+    path = tmp_path / "found.urdf"
+    path.write_text(FOUND_BY_PROPERTIES)
+    with pytest.raises(sp.SloshModelError) as e:
+        sp.simulate(sp.load(path), 30, nutation_deg=3.0, duration=20.0, stop_growth=None, dt=dt)
+    msg = str(e.value)
+    t, _ = when(msg)
+    assert 3.9 < t < 4.1
+    assert "slosh joint 'j0' passed through the 180 deg cut" in msg and "try a smaller dt" not in msg
