@@ -87,19 +87,22 @@ class RelativeEquilibrium:
         return self.q.copy(), v
 
 
-def spring_singularity(sm: SloshModel, q: np.ndarray, margin: float = SPRING_MARGIN) -> str:
-    """Which sprung slosh joint, if any, is within ``margin`` of its spring law's singular set, and
-    why that matters; "" when none is. Joints without stiffness have no spring to break."""
+def spring_singularity(sm: SloshModel, q: np.ndarray, margin: float = SPRING_MARGIN,
+                       gimbal_margin: float | None = None) -> str:
+    """Which sprung slosh joint, if any, is within ``margin`` of its spring law's singular set (within
+    ``gimbal_margin`` of the Euler law's gimbal lock, default ``margin``), and why that matters; ""
+    when none is. Joints without stiffness have no spring to break."""
     for j in sm.slosh:
         if not max(j.stiffness) > 0:
             continue
         rot = joint_rotation(q, j.idx_q)
         if getattr(j, "spring", "rotation_vector") == "euler_xyz":
             a, b, c = euler_xyz(rot)
-            if abs(b) > margin * math.pi / 2:
+            if abs(b) > (margin if gimbal_margin is None else gimbal_margin) * math.pi / 2:
                 return (f"slosh joint {j.name!r} is at Euler angle b = {math.degrees(b):.1f} deg, near the "
                         f"90 deg gimbal lock of its x-y-z Euler-angle pivot spring, where the spring torque "
-                        f"(stiffness {j.stiffness} N m/rad) grows without bound")
+                        f"(stiffness {j.stiffness} N m/rad) grows without bound (as 1 / cos b, "
+                        f"{1 / math.cos(b):.3g} here)")
             if max(abs(a), abs(c)) > margin * math.pi:
                 return (f"slosh joint {j.name!r} is at Euler angles ({math.degrees(a):.1f}, "
                         f"{math.degrees(c):.1f}) deg about x, z, near the 180 deg wrap of its Euler-angle "

@@ -47,6 +47,10 @@ ENERGY_RTOL = 1e-6
 MOMENTUM_RTOL = 1e-6
 #: A sprung slosh joint this fraction of the way to its spring law's singular set is near it (_Health).
 NEAR_CUT = 0.9
+#: The same for the Euler law's gimbal lock, which stiffens the spring (torque ~ 1 / cos b) well before
+#: b = 90 deg: at 0.75 (67.5 deg) 2.6x, at 79 deg, 5x (a random stack of tests/test_properties.py failed
+#: there at every step down to 1/16 of the default).
+NEAR_GIMBAL = 0.75
 
 
 class _Health:
@@ -92,18 +96,19 @@ class _Health:
         jumps or blows up whatever the step."""
         if q is None or not np.isfinite(q).all():
             return ""
-        why = spring_singularity(self.sm, q, NEAR_CUT)
-        if not why and self.q_prev is not None:  # passed through it between two samples
-            why = spring_cut_crossed(self.sm, self.q_prev, q)
+        why = spring_singularity(self.sm, q, NEAR_CUT, NEAR_GIMBAL)
+        if not why and self.q_prev is not None:  # near it at the last sample, or passed through it since
+            why = (spring_singularity(self.sm, self.q_prev, NEAR_CUT, NEAR_GIMBAL)
+                   or spring_cut_crossed(self.sm, self.q_prev, q))
         return why + (": the spring model does not hold there (give the swirl axis some damping or "
                       "stiffness, or start closer to rest)" if why else "")
 
-    def finite(self, k: int, q: np.ndarray, v: np.ndarray) -> None:
+    def finite(self, k: int, q: np.ndarray, v: np.ndarray, q_before: np.ndarray | None = None) -> None:
         """Every step (a few microseconds against a step's ~0.3 ms): the state is finite."""
         if not (np.isfinite(q).all() and np.isfinite(v).all()):
             bad = [name for name, iq, iv in self.parts
                    if not (np.isfinite(q[iq]).all() and np.isfinite(v[iv]).all())]
-            raise self.fail(k, f"non-finite (NaN/inf) state of the {', '.join(bad)}")
+            raise self.fail(k, f"non-finite (NaN/inf) state of the {', '.join(bad)}", q_before)
 
     def sample(self, k: int, q: np.ndarray, energy: float, momentum: np.ndarray) -> None:
         """Every recorded sample: unit quaternions; energy never rises (nor moves, undamped); momentum
@@ -257,11 +262,12 @@ def simulate(sm: SloshModel, rpm: float = 60.0, nutation_deg: float = 1.0, durat
         # a diverging state is reported by the health checks, not by numpy's overflow warnings
         with np.errstate(over="ignore", invalid="ignore"):
             for k in range(1, n_steps + 1):
+                q_before = q
                 try:
                     q, v = rkmk_step(model, dyn.acceleration, q, v, h, tab, chart)
                 except (RuntimeError, ValueError, np.linalg.LinAlgError) as e:  # Pinocchio/numpy, garbage state
-                    raise health.fail(k, f"the integrator step failed ({type(e).__name__}: {e})") from None
-                health.finite(k, q, v)
+                    raise health.fail(k, f"the integrator step failed ({type(e).__name__}: {e})", q) from None
+                health.finite(k, q, v, q_before)
                 if k % every == 0 or k == n_steps:
                     record(k * h, q, v)
                     health.sample(k, q, rec["e"][count - 1], rec["h"][count - 1])

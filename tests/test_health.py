@@ -289,3 +289,37 @@ def test_spring_cut_crossed_between_samples_is_named(tmp_path, dt):
     t, _ = when(msg)
     assert 3.9 < t < 4.1
     assert "slosh joint 'j0' passed through the 180 deg cut" in msg and "try a smaller dt" not in msg
+
+
+GIMBAL_FOUND_BY_PROPERTIES = """<?xml version="1.0"?>
+<robot name="found">
+  <link name="core"><inertial><origin xyz="0 0 -0.0480099789474"/><mass value="475"/>
+    <inertia ixx="973.931185557" iyy="973.931185557" izz="1299.6344"/></inertial></link>
+  <link name="b0"><inertial><mass value="2"/><inertia ixx="0.05" iyy="0.05" izz="0.05"/></inertial></link>
+  <joint name="j0" type="floating"><parent link="core"/><child link="b0"/></joint>
+  <slosh joint="j0" model="slug" damping="0"/>
+  <link name="b1"><inertial><mass value="2"/><inertia ixx="0.1125" iyy="0.1125" izz="0.1125"/></inertial></link>
+  <joint name="j1" type="floating"><parent link="core"/><child link="b1"/></joint>
+  <slosh joint="j1" model="slug" damping="0"/>
+  <link name="b2"><inertial><origin xyz="0 0 0.08594"/><mass value="21"/>
+    <inertia ixx="0.04688" iyy="0.04688" izz="0.2031"/></inertial></link>
+  <joint name="j2" type="floating"><parent link="core"/><child link="b2"/><origin xyz="0 0 1"/></joint>
+  <slosh joint="j2" model="pendulum" spring="euler_xyz" stiffness="0.299018450544" damping="0"/>
+</robot>"""
+
+
+@pytest.mark.parametrize("dt", [0.112437, 0.0281093])
+def test_euler_spring_gimbal_lock_is_named(tmp_path, dt):
+    """Found by tests/test_properties.py (deep profile): an undamped weak Euler-angle spring on an
+    inverted pendulum, thrown to b = 86 deg by 3 deg of nutation at 30 rpm. Near gimbal lock its torque
+    grows as 1 / cos b (16x at 86 deg): at the default step the state overflows, at a quarter of it the
+    energy jumps; both times the message names the cause, from the last pose before the failure."""
+    path = tmp_path / "found.urdf"
+    path.write_text(GIMBAL_FOUND_BY_PROPERTIES)
+    with pytest.raises(sp.SloshModelError) as e:
+        sp.simulate(sp.load(path), 30, nutation_deg=3.0, duration=20.0, stop_growth=None, dt=dt)
+    msg = str(e.value)
+    assert 4.2 < when(msg)[0] < 4.4
+    m = re.search(r"slosh joint 'j2' is at Euler angle b = (\d+\.\d) deg, near the 90 deg gimbal lock", msg)
+    assert m and float(m[1]) > 67.5
+    assert "try a smaller dt" not in msg
