@@ -280,7 +280,12 @@ def test_regression(case):
 def test_fuzz_reaches_every_outcome():
     """The generators are not vacuous: between them they produce inputs refused at load, inputs that
     load and are refused later, and inputs that load and linearise."""
-    from hypothesis import find
-    for outcome in ("refused", "loaded, refused", "loaded, linearised"):
-        find(plausible(), lambda t: check(serialise(t)) == outcome,
-             settings=settings(max_examples=2000, database=None, derandomize=True, deadline=None))
+    from hypothesis import Phase
+    seen = set()
+
+    @settings(max_examples=150, database=None, derandomize=True, deadline=None, phases=[Phase.generate])
+    @given(plausible())
+    def run(tree):
+        seen.add(check(serialise(tree)))
+    run()
+    assert seen == {"refused", "loaded, refused", "loaded, linearised"}
