@@ -99,6 +99,10 @@ def linearize(sm: SloshModel, w: float, axes: StackAxes | None = None) -> Linear
     check_nutation_exists(sm, axes)
     model = sm.model
     a = state_matrix(sm, q, v, dyn)
+    if not np.all(np.isfinite(a)):  # e.g. masses or inertias so extreme that the derivatives overflow
+        raise SloshModelError(
+            f"{sm.source}: the linearisation at {w:.6g} rad/s is not finite (mass properties, stiffness "
+            "or damping out of any physical range overflow the dynamics)")
     lam, vec = np.linalg.eig(a)
 
     # Rigid transverse rotations about the CM, as generalised velocities (joints at rest).
