@@ -69,14 +69,43 @@ class LieChart:
 
     def __call__(self, model: pin.Model, q: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
         out = np.empty_like(v)
-        out[:6] = pin.Jlog6(pin.exp6(u[:6])) @ v[:6]
+        out[:6] = pin.Jlog6(pin.exp6(u[:6])).dot(v[:6])
         if self.n >= VECTORISE_FROM:
             out[6:] = jr_inv_apply(u[6:].reshape(-1, 3), v[6:].reshape(-1, 3)).ravel()
         elif self.n:
             us, vs = u.tolist(), v.tolist()
+            rows = []
             for i in range(6, len(vs), 3):
-                out[i:i + 3] = jr_inv_apply3(*us[i:i + 3], *vs[i:i + 3])
+                rows += jr_inv_apply3(*us[i:i + 3], *vs[i:i + 3])
+            out[6:] = rows
         return out
+
+
+class RKMK:
+    """The lean loop of :func:`rkmk_step` for a run at fixed step ``h`` s: h A and h b formed once,
+    the stage array allocated once, A's rows kept contiguous. Gives the same numbers as
+    :func:`rkmk_step` (tested to round-off)."""
+
+    def __init__(self, model: pin.Model, accel, h: float, tab: Tableau, dexpinv=dexp_inverse_generic):
+        self.model, self.accel, self.dexpinv, self.h = model, accel, dexpinv, h
+        s = len(tab.b)
+        self.rows = [np.ascontiguousarray(h * tab.a[i, :i]) for i in range(s)]
+        self.hb = h * tab.b
+        self.k = np.empty((s, 2 * model.nv))
+
+    def step(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(q, v) after one step of h s from (q, v)."""
+        model, accel, dexpinv, k, nv = self.model, self.accel, self.dexpinv, self.k, self.model.nv
+        k[0, :nv] = v
+        k[0, nv:] = accel(q, v)
+        for i in range(1, len(self.rows)):
+            du_dv = self.rows[i] @ k[:i]
+            u = du_dv[:nv]
+            vi = v + du_dv[nv:]
+            k[i, :nv] = dexpinv(model, q, u, vi)
+            k[i, nv:] = accel(pin.integrate(model, q, u), vi)
+        step = self.hb @ k
+        return pin.integrate(model, q, step[:nv]), v + step[nv:]
 
 
 def rkmk_step(model: pin.Model, accel, q: np.ndarray, v: np.ndarray, h: float,

@@ -31,7 +31,7 @@ from .dynamics import Dynamics
 from .equilibrium import acceleration_residual, check_nutation_exists, relative_equilibrium
 from .errors import SloshModelError
 from .pivot import pivot_jacobians, pivot_torque
-from .spin import StackAxes, stack_axes, steady_spin_velocity
+from .spin import StackAxes, cross3, stack_axes, steady_spin_velocity
 from .urdf import SloshModel
 
 
@@ -115,26 +115,25 @@ def linearize(sm: SloshModel, w: float, axes: StackAxes | None = None) -> Linear
             continue
         e = axes.axes[:, i]
         phi = np.zeros(nv)
-        phi[:3] = -np.cross(e, axes.com)
+        phi[:3] = cross3(axes.com, e)
         phi[3:6] = e
         basis.append(phi)
     b = np.array(basis).T
-    gram = b.T @ m @ b
-    best, best_score = -1, -1.0
+    # every mode at once: kinetic energy of its velocity part and the part of it in rigid transverse
+    # rotation (M-orthogonal projection onto span(b)); only oscillatory modes (Im > 0) compete
+    dv = vec[:nv]
+    mdv = m @ dv
+    energy = np.real(np.einsum("ij,ij->j", np.conj(dv), mdv))
+    proj = b.T @ mdv
+    rigid = np.real(np.einsum("ij,ij->j", np.conj(proj), np.linalg.solve(b.T @ m @ b, proj)))
+    candidate = (lam.imag > 1e-9 * max(1.0, w)) & (energy > 0)
+    score = rigid / np.where(candidate, energy, 1.0)
+    candidate &= np.isfinite(score)
     w_rigid = axes.rigid_nutation_frequency(w)
-    for k, lk in enumerate(lam):
-        if lk.imag <= 1e-9 * max(1.0, w):
-            continue
-        dv = vec[:nv, k]
-        energy = float(np.real(np.conj(dv) @ m @ dv))
-        if energy <= 0:
-            continue
-        proj = b.T @ m @ dv
-        score = float(np.real(np.conj(proj) @ np.linalg.solve(gram, proj))) / energy
-        if score > best_score:
-            best, best_score = k, score
-    if best < 0:
+    if not candidate.any():
         raise SloshModelError(f"{sm.source}: no oscillatory nutation mode found at {w:.6g} rad/s")
+    best = int(np.argmax(np.where(candidate, score, -1.0)))
+    best_score = float(score[best])
     lk = lam[best]
     tau = np.inf if lk.real == 0 else 1.0 / lk.real
     return LinearResult(w, a, lam, vec, best, float(tau), float(abs(lk.imag)), best_score, w_rigid)

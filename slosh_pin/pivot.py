@@ -50,11 +50,14 @@ class Pivots:
 
     @property
     def any_euler(self) -> bool:
-        return bool(self.euler is not None and np.any(self.euler))
+        """True when some joint uses the Euler-angle spring law (fixed at construction: the hot loop
+        reads it at every stage, and np.any costs microseconds)."""
+        return self._any_euler
 
     def __post_init__(self):
         if self.euler is None:
             object.__setattr__(self, "euler", np.zeros(len(self.idx_q), dtype=bool))
+        object.__setattr__(self, "_any_euler", bool(np.any(self.euler)))
         object.__setattr__(self, "_scalars", [
             (int(a), int(b), tuple(map(float, k)), tuple(map(float, c)))
             for a, b, k, c in zip(self.idx_q, self.idx_v, self.stiffness, self.damping)])
@@ -150,6 +153,16 @@ def quaternion_log3(x: float, y: float, z: float, w: float) -> tuple[float, floa
     return f * x, f * y, f * z
 
 
+def joint_torque3(x: float, y: float, z: float, w: float, r0: float, r1: float, r2: float,
+                  kx: float, ky: float, kz: float, cx: float, cy: float, cz: float) -> tuple[float, float, float]:
+    """One joint's rotation-vector spring plus damper torque -Jlog^T K theta - C omega (N m) from its
+    quaternion (x, y, z, w) and rate omega (rad/s) in plain floats: :func:`quaternion_log3` and
+    :func:`jr_inv_apply3` (transposed) in one call, the lean path's unit of work."""
+    t0, t1, t2 = quaternion_log3(x, y, z, w)
+    s0, s1, s2 = jr_inv_apply3(t0, t1, t2, kx * t0, ky * t1, kz * t2, -0.5)
+    return -s0 - cx * r0, -s1 - cy * r1, -s2 - cz * r2
+
+
 def jr_inv_apply(theta: np.ndarray, y: np.ndarray, transpose: bool = False) -> np.ndarray:
     """Rows of Jr(theta)^-1 y (or Jr^-T y), Jr^-1 = I + [theta]x / 2 + c(theta) [theta]x^2 with
     c = 1/t^2 - (1 + cos t) / (2 t sin t): ``pin.Jlog3(pin.exp3(theta))`` for every row at once."""
@@ -169,15 +182,21 @@ def joint_rotation(q: np.ndarray, iq: int) -> np.ndarray:
 
 def rotation_vectors(pv: Pivots, q: np.ndarray) -> np.ndarray:
     """(n, 3) rotation vectors theta = log(R) of every slosh joint (rad)."""
-    return quaternion_logs(q[pv.quat_index]) if pv.n else np.zeros((0, 3))
+    if not pv.n:
+        return np.zeros((0, 3))
+    if pv.n < VECTORISE_FROM:  # plain floats: numpy's per-call overhead dominates on a few 4-vectors
+        qs = q.tolist()
+        return np.array([quaternion_log3(*qs[iq:iq + 4]) for iq in pv.idx_q.tolist()])
+    return quaternion_logs(q[pv.quat_index])
 
 
-def spring_energy(pv: Pivots, q: np.ndarray) -> float:
-    """Potential energy 1/2 sum x^T K x of all pivot springs (J), x the spring's coordinates."""
+def spring_energy(pv: Pivots, q: np.ndarray, theta: np.ndarray | None = None) -> float:
+    """Potential energy 1/2 sum x^T K x of all pivot springs (J), x the spring's coordinates;
+    theta: the joints' :func:`rotation_vectors` at q, if already computed (rotation-vector law)."""
     if pv.any_euler:
         x = np.array([spring_angles(joint_rotation(q, iq), e) for iq, e in zip(pv.idx_q, pv.euler)])
     else:
-        x = rotation_vectors(pv, q)
+        x = rotation_vectors(pv, q) if theta is None else theta
     return 0.5 * float(np.sum(pv.stiffness * x * x))
 
 
@@ -196,12 +215,8 @@ def pivot_torque(pv: Pivots, q: np.ndarray, v: np.ndarray, nv: int) -> np.ndarra
     tau = np.zeros(nv)
     if pv.n < VECTORISE_FROM:
         qs, vs = q.tolist(), v.tolist()
-        for iq, iv, (kx, ky, kz), (cx, cy, cz) in pv.scalars:
-            t0, t1, t2 = quaternion_log3(*qs[iq:iq + 4])
-            s0, s1, s2 = jr_inv_apply3(t0, t1, t2, kx * t0, ky * t1, kz * t2, -0.5)
-            tau[iv] = -s0 - cx * vs[iv]
-            tau[iv + 1] = -s1 - cy * vs[iv + 1]
-            tau[iv + 2] = -s2 - cz * vs[iv + 2]
+        for iq, iv, k, c in pv.scalars:
+            tau[iv:iv + 3] = joint_torque3(*qs[iq:iq + 4], *vs[iv:iv + 3], *k, *c)
         return tau
     if pv.n:
         theta = quaternion_logs(q[pv.quat_index])

@@ -10,7 +10,7 @@ from .dynamics import Dynamics
 from .equilibrium import relative_equilibrium, spring_cut_crossed, spring_singularity
 from .errors import SloshModelError
 from .history import History
-from .integrate import LieChart, rkmk_step, tableau
+from .integrate import RKMK, LieChart, tableau
 from .linear import linearize
 from .pivot import rotation_vectors
 from .spin import check_rpm, nutation_angle
@@ -212,9 +212,8 @@ def simulate(sm: SloshModel, rpm: float = 60.0, nutation_deg: float = 1.0, durat
         raise SloshModelError(f"{sm.source}: dt={dt!r}: not a number") from None
     if not (math.isfinite(h) and h > 0):
         raise SloshModelError(f"{sm.source}: dt={dt!r}: must be finite and > 0 s")
-    tab = tableau(integrator)
-    chart = LieChart(sm.model)
     dyn = Dynamics(sm)
+    stepper = RKMK(sm.model, dyn.acceleration, h, tableau(integrator), LieChart(sm.model))
     model = sm.model
     n_steps = int(math.ceil(float(duration) / h - 1e-9))
     if n_steps > MAX_STEPS:
@@ -240,10 +239,11 @@ def simulate(sm: SloshModel, rpm: float = 60.0, nutation_deg: float = 1.0, durat
         rec["t"][i] = t
         rec["nut"][i] = nutation_angle(rot.T @ hw, spin_axis)
         rec["spin"][i] = v[3:6] @ spin_axis
-        rec["e"][i] = dyn.energy(q, v)
+        theta = rotation_vectors(pv, q)
+        rec["e"][i] = dyn.energy(q, v, theta)
         rec["h"][i] = hw
         rec["p"][i] = p
-        rec["th"][i] = rotation_vectors(pv, q)
+        rec["th"][i] = theta
         rec["om"][i] = v[iv].reshape(-1, 3)
         rec["q"][i] = q
         rec["v"][i] = v
@@ -264,7 +264,7 @@ def simulate(sm: SloshModel, rpm: float = 60.0, nutation_deg: float = 1.0, durat
             for k in range(1, n_steps + 1):
                 q_before = q
                 try:
-                    q, v = rkmk_step(model, dyn.acceleration, q, v, h, tab, chart)
+                    q, v = stepper.step(q, v)
                 except (RuntimeError, ValueError, np.linalg.LinAlgError) as e:  # Pinocchio/numpy, garbage state
                     raise health.fail(k, f"the integrator step failed ({type(e).__name__}: {e})", q) from None
                 health.finite(k, q, v, q_before)

@@ -85,9 +85,15 @@ def steady_spin_velocity(sm: SloshModel, axes: StackAxes, w: float,
     """
     omega = w * axes.spin + transverse_rate * axes.transverse
     v = np.zeros(sm.model.nv)
-    v[:3] = -np.cross(omega, axes.com)
+    v[:3] = cross3(axes.com, omega)
     v[3:6] = omega
     return v
+
+
+def cross3(a: np.ndarray, b: np.ndarray) -> list[float]:
+    """a x b of two 3-vectors in plain floats (np.cross costs ~20 us a call on 3-vectors)."""
+    (a0, a1, a2), (b0, b1, b2) = a.tolist(), b.tolist()
+    return [a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0]
 
 
 def check_rpm(rpm: float, source: str = "") -> float:
@@ -117,4 +123,5 @@ def nutation_angle(h_body: np.ndarray, spin_axis: np.ndarray) -> float:
     """Angle (rad) between the body spin axis and the angular momentum, both in the body frame.
 
     atan2 of cross and dot keeps full precision at small angles (arccos would not)."""
-    return math.atan2(np.linalg.norm(np.cross(spin_axis, h_body)), float(spin_axis @ h_body))
+    c0, c1, c2 = cross3(spin_axis, h_body)
+    return math.atan2(math.sqrt(c0 * c0 + c1 * c1 + c2 * c2), float(spin_axis @ h_body))

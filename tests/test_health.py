@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import slosh_pin as sp
-from slosh_pin.integrate import rkmk_step
+from slosh_pin.integrate import RKMK
 from slosh_pin.simulate import STEP_FACTOR, default_step
 
 W = 2 * np.pi
@@ -81,10 +81,12 @@ def test_undamped_energy_may_not_fall(triana_pendulum):
 # --- each detector by fault injection into one integrator step -----------------------------------
 
 def _faulty_step(at_step, fault):
+    """An RKMK.step that applies ``fault`` to the state from step ``at_step`` on."""
     calls = {"n": 0}
+    clean = RKMK.step
 
-    def step(model, accel, q, v, *args):
-        q, v = rkmk_step(model, accel, q, v, *args)
+    def step(self, q, v):
+        q, v = clean(self, q, v)
         calls["n"] += 1
         if calls["n"] >= at_step:
             q, v = fault(q.copy(), v.copy())
@@ -98,7 +100,7 @@ def test_quaternion_norm_drift_detected(triana_pendulum, monkeypatch):
     def fault(q, v):
         q[7:11] *= 1 + 1e-6
         return q, v
-    monkeypatch.setattr(simulate_mod, "rkmk_step", _faulty_step(40, fault))
+    monkeypatch.setattr(RKMK, "step", _faulty_step(40, fault))
     dt = default_step(triana_pendulum, W)
     msg = stopped(lambda: sp.simulate(triana_pendulum, 60, duration=10.0))
     t, k = when(msg)
@@ -111,7 +113,7 @@ def test_non_finite_detected_at_its_step(triana_pendulum, monkeypatch):
     def fault(q, v):
         v[7] = np.nan
         return q, v
-    monkeypatch.setattr(simulate_mod, "rkmk_step", _faulty_step(13, fault))
+    monkeypatch.setattr(RKMK, "step", _faulty_step(13, fault))
     msg = stopped(lambda: sp.simulate(triana_pendulum, 60, duration=10.0))
     assert when(msg)[1] == 13
     assert "non-finite (NaN/inf) state of the slosh joint 'tank_pivot'" in msg
@@ -123,7 +125,7 @@ def test_energy_rise_detected(triana_pendulum, monkeypatch):
     def fault(q, v):
         v[6:9] += 0.05
         return q, v
-    monkeypatch.setattr(simulate_mod, "rkmk_step", _faulty_step(100, fault))
+    monkeypatch.setattr(RKMK, "step", _faulty_step(100, fault))
     msg = stopped(lambda: sp.simulate(triana_pendulum, 60, duration=10.0))
     assert "energy rose" in msg and "with damping on" in msg and when(msg)[1] >= 100
 
@@ -131,7 +133,7 @@ def test_energy_rise_detected(triana_pendulum, monkeypatch):
 def test_integrator_exception_becomes_a_clear_error(triana_pendulum, monkeypatch):
     def step(*args):
         raise RuntimeError("The input argument is not normalized")
-    monkeypatch.setattr(simulate_mod, "rkmk_step", step)
+    monkeypatch.setattr(RKMK, "step", step)
     msg = stopped(lambda: sp.simulate(triana_pendulum, 60, duration=1.0))
     assert when(msg)[1] == 1 and "integrator step failed (RuntimeError: The input argument" in msg
 

@@ -6,9 +6,11 @@ import pytest
 
 import slosh_pin as sp
 from slosh_pin import builder
-from slosh_pin.integrate import LieChart, dexp_inverse_generic
+from slosh_pin.dynamics import Dynamics
+from slosh_pin.integrate import RKMK, LieChart, dexp_inverse_generic, rkmk_step, tableau
 from slosh_pin.pivot import (jr_inv_apply, pivot_torque, pivot_torque_reference, pivots_of,
-                             quaternion_logs, spring_energy)
+                             quaternion_logs, rotation_vectors, spring_energy)
+from slosh_pin.spin import initial_state, nutation_angle
 
 
 @pytest.fixture(scope="module")
@@ -140,3 +142,62 @@ def test_unknown_spring_law(tmp_path):
     path.write_text(text)
     with pytest.raises(sp.SloshModelError, match="bungee"):
         sp.load(path)
+
+
+# --- the lean simulation loop against the straightforward one (issue 6) -----------------------------
+
+@pytest.fixture(scope="module")
+def three_tanks(tmp_path_factory):
+    """Three anisotropic pendulums: the plain-float torque path (fewer than VECTORISE_FROM joints)."""
+    tanks = [builder.Pendulum(f"p{i}", f"b{i}", (0.2 * i, 0, 0.3 * i), (0, 0, -0.2), 5.0, (0.1, 0.2, 0.05),
+                              (30 + 10 * i, 20, 2.0 * i), (1, 2, 0.5 * i)) for i in range(3)]
+    core = builder.core_for_totals("core", 1500, (0, 0, 0.5), (900, 1000, 500), tanks)
+    path = tmp_path_factory.mktemp("m") / "three.urdf"
+    path.write_text(builder.write_urdf("three", core, tanks))
+    return sp.load(path)
+
+
+def _reference_acceleration(sm):
+    pv, data = pivots_of(sm), sm.model.createData()
+    return lambda q, v: pin.aba(sm.model, data, q, v, pivot_torque_reference(pv, q, v, sm.model.nv))
+
+
+@pytest.mark.parametrize("which", ["triana_pendulum", "three", "many"])
+def test_lean_acceleration_equals_reference(which, three_tanks, many_tanks):
+    sm = {"triana_pendulum": sp.load("triana_pendulum").with_params(tank_pivot_stiffness=(3, 5, 7)),
+          "three": three_tanks, "many": many_tanks}[which]
+    dyn = Dynamics(sm)
+    assert dyn._lean == (which != "many")  # the case under test takes the path it is meant to
+    ref = _reference_acceleration(sm)
+    for q, v in _random_states(sm, 60, 6):
+        a, b = dyn.acceleration(q, v), ref(q, v)
+        assert np.abs(a - b).max() <= 1e-9 * max(1.0, np.abs(b).max())
+
+
+@pytest.mark.parametrize("which", ["triana_pendulum", "three"])
+def test_lean_stepper_equals_reference_step(which, three_tanks):
+    """RKMK (h A formed once, blockwise chart, plain-float torques) against rkmk_step with the dense
+    dIntegrate solve and the per-joint Pinocchio torques: 50 rk8 steps of a nutating stack."""
+    sm = sp.load("triana_pendulum") if which == "triana_pendulum" else three_tanks
+    w = 2 * np.pi
+    q0, v0 = initial_state(sm, w, 5.0)
+    v0[6:] += 0.3  # the slosh bodies moving too
+    h, tab = 0.05, tableau("rk8")
+    lean = RKMK(sm.model, Dynamics(sm).acceleration, h, tab, LieChart(sm.model))
+    ref = _reference_acceleration(sm)
+    q, v, qr, vr = q0, v0, q0, v0
+    for _ in range(50):
+        q, v = lean.step(q, v)
+        qr, vr = rkmk_step(sm.model, ref, qr, vr, h, tab)
+    assert np.abs(pin.difference(sm.model, qr, q)).max() < 1e-11
+    assert np.abs(v - vr).max() < 1e-11 * np.abs(vr).max()
+    assert np.abs(pin.difference(sm.model, q0, q)).max() > 0.1  # it did move
+
+
+def test_rotation_vectors_and_nutation_angle_lean_forms(three_tanks):
+    pv = pivots_of(three_tanks)
+    for q, v in _random_states(three_tanks, 30, 7):
+        assert rotation_vectors(pv, q) == pytest.approx(quaternion_logs(q[pv.quat_index]), abs=1e-13)
+        a, hb = v[:3] / np.linalg.norm(v[:3]), v[3:6]
+        expected = np.arctan2(np.linalg.norm(np.cross(a, hb)), a @ hb)
+        assert nutation_angle(hb, a) == pytest.approx(expected, abs=1e-15)
