@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 
@@ -64,16 +65,27 @@ def _timeconst(args) -> int:
     opts = {"nutation_deg": args.nutation_deg,
             "duration": args.duration if args.duration is not None else SIM_DURATION,
             "progress": not args.json and sys.stderr.isatty()}
+    from .linear import linearize
+    from .spin import check_rpm
     res = time_constants(sm, args.rpm, args.method, **opts)
+    # both methods work about the same relative equilibrium: say so when it is not the neutral pose
+    eq = linearize(sm, check_rpm(args.rpm)).equilibrium
+    deflection = {j.name: float(d) for j, d in zip(sm.slosh, eq.deflection_deg)} if eq.deflected else {}
     if args.json:
         print(json.dumps({"model": sm.name, "source": sm.source, "rpm": args.rpm,
                           "results": [{"method": r.method, "tau_s": r.tau_s,
-                                       "frequency_rad_s": r.frequency_rad_s} for r in res]}))
+                                       "frequency_rad_s": r.frequency_rad_s} for r in res],
+                          "deflection_deg": deflection}))
     else:
         for r in res:
             kind = "grows" if r.tau_s > 0 else "decays"
             print(f"{sm.name} at {args.rpm:g} rpm [{r.method}]: nutation time constant "
                   f"{r.tau_s:.6g} s ({kind}), nutation frequency {r.frequency_rad_s:.6g} rad/s")
+        if deflection:
+            print("  about the deflected relative equilibrium the spin pulls the slosh bodies to: "
+                  + ", ".join(f"{n} turned {d:.4g} deg" for n, d in deflection.items())
+                  + f" from neutral; spin axis tilted {math.degrees(math.acos(min(1.0, abs(eq.axes.spin[2])))):.3g} deg "
+                  "in the core frame")
     return 0
 
 

@@ -273,7 +273,14 @@ def relative_equilibrium(sm: SloshModel, w: float, axes: StackAxes | None = None
     if resid <= _tolerance(w, axes) or not sm.slosh:
         return RelativeEquilibrium(w, q, v, axes, np.zeros((len(sm.slosh), 3)), resid, 0)
 
-    prob = _Problem(sm, w)
+    return _descend(sm, _Problem(sm, w), dyn, w, q)
+
+
+def _descend(sm: SloshModel, prob: "_Problem", dyn: Dynamics, w: float, q: np.ndarray,
+             refuse=None) -> RelativeEquilibrium:
+    """Saddle-free Newton with backtracking on V_w from pose q to the relative equilibrium below it;
+    refuse(why) makes the error when there is none (default: :func:`_refuse`)."""
+    refuse = refuse or (lambda why: _refuse(sm, prob, why))
     energy = prob.potential(q)
     for it in range(1, MAX_ITERATIONS + 1):
         g = prob.gradient(q)
@@ -281,7 +288,7 @@ def relative_equilibrium(sm: SloshModel, w: float, axes: StackAxes | None = None
         big = np.abs(lam).max()
         keep = np.abs(lam) > 1e-10 * big  # drop symmetry directions (e.g. swirl with no spring)
         if not np.any(keep):
-            raise _refuse(sm, prob, "the steady-spin conditions do not depend on the joint angles")
+            raise refuse("the steady-spin conditions do not depend on the joint angles")
         comp = vec[:, keep].T @ g
         step = -vec[:, keep] @ (comp / np.abs(lam[keep]))
         longest = np.linalg.norm(step.reshape(-1, 3), axis=1).max()
@@ -300,7 +307,7 @@ def relative_equilibrium(sm: SloshModel, w: float, axes: StackAxes | None = None
         theta = rotation_vectors(dyn.pivots, q)
         singular = spring_singularity(sm, q)
         if singular:
-            raise _refuse(sm, prob, f"the search reached a pose where the spring model does not hold: "
+            raise refuse(f"the search reached a pose where the spring model does not hold: "
                                     f"{singular}")
         axes, v = prob.state(q)
         resid = acceleration_residual(dyn, q, v)
@@ -308,5 +315,51 @@ def relative_equilibrium(sm: SloshModel, w: float, axes: StackAxes | None = None
             return _polish(prob, dyn, RelativeEquilibrium(w, q, v, axes, theta, resid, it))
         if alpha < 1e-6 and np.linalg.norm(alpha * step) < 1e-14:
             break
-    raise _refuse(sm, prob, f"Newton stalled after {it} iterations with residual acceleration "
+    raise refuse(f"Newton stalled after {it} iterations with residual acceleration "
                             f"{resid:.3g} 1/s^2")
+
+
+#: Size (rad, largest joint) of the push off an unstable equilibrium along V_w's most negative curvature.
+KICK = 0.05
+
+
+def escape_saddle(sm: SloshModel, w: float, eq: RelativeEquilibrium,
+                  dyn: Dynamics | None = None) -> RelativeEquilibrium | None:
+    """The relative equilibrium the damped slosh bodies fall into from ``eq`` when ``eq`` is a maximum
+    or saddle of V_w: Newton down from ``eq`` pushed :data:`KICK` along the most negative curvature.
+
+    The case: a pendulum on the spin axis whose spring is weaker than the centrifugal pull of its own
+    tilt (Triana: k < 9.88 N m/rad at 60 rpm, 61.7 at 150 rpm; the critical k grows as w^2). Its neutral
+    pose satisfies the steady-spin conditions but tips over, to a ring of off-axis poses (any direction
+    about the axis, by symmetry: the push picks one). None when V_w curves upward in every direction at
+    ``eq`` (nothing to fall into: an instability there is not a static one).
+
+    Whether ``eq`` tips is decided by the dynamics, not by V_w alone: :func:`slosh_pin.linear.linearize`
+    calls this only when a slosh mode of its linearisation grows (gyroscopic coupling can hold a body on
+    a maximum of V_w; with damping it rarely does for long).
+    """
+    dyn = dyn or Dynamics(sm)
+    prob = _Problem(sm, w)
+    lam, vec = np.linalg.eigh(prob.hessian(eq.q))
+    if not lam.size or not lam.min() < -1e-9 * np.abs(lam).max():
+        return None
+    kick = vec[:, int(np.argmin(lam))]
+    per_joint = np.linalg.norm(kick.reshape(-1, 3), axis=1)
+    kick = KICK * kick / per_joint.max()
+    sj = sm.slosh[int(np.argmax(per_joint))]
+
+    def refuse(why: str) -> SloshModelError:
+        return SloshModelError(
+            f"{sm.source}: slosh body {_body_link(sm, sj.joint_id)!r} (joint {sj.name!r}) tips over from its "
+            f"steady-spin pose at {w:.6g} rad/s (its pivot spring is weaker than the centrifugal pull of its "
+            f"own tilt: the effective potential curves down, {lam.min():.4g} N m/rad), and no stable "
+            f"equilibrium was found off it: {why}")
+    return _descend(sm, prob, dyn, w, prob.pose(eq.q, kick), refuse)
+
+
+def potential_curvature(sm: SloshModel, w: float, q: np.ndarray | None = None) -> np.ndarray:
+    """Eigenvalues (ascending, N m/rad) of the Hessian of the effective potential V_w (module doc) in
+    the slosh joints' tangent coordinates at pose ``q`` (default: the neutral pose), spin ``w`` rad/s.
+    A negative one: the pose is a maximum or saddle of V_w and tips over under damping."""
+    prob = _Problem(sm, w)
+    return np.linalg.eigvalsh(prob.hessian(prob.q0 if q is None else q))

@@ -28,7 +28,8 @@ import numpy as np
 import pinocchio as pin
 
 from .dynamics import Dynamics
-from .equilibrium import acceleration_residual, check_nutation_exists, relative_equilibrium
+from .equilibrium import (RelativeEquilibrium, acceleration_residual, check_nutation_exists, escape_saddle,
+                          relative_equilibrium)
 from .errors import SloshModelError
 from .pivot import pivot_jacobians, pivot_torque
 from .spin import StackAxes, cross3, stack_axes, steady_spin_velocity
@@ -41,7 +42,8 @@ class LinearResult:
 
     a: state matrix of x = (v, joint tangents); eigenvalues (1/s); mode: index of the nutation mode;
     tau_s: 1/Re(lambda) (s, negative = decaying); frequency_rad_s: |Im(lambda)| (body frame);
-    participation: fraction (0..1) of the mode's kinetic energy in rigid transverse rotation.
+    participation: fraction (0..1) of the mode's kinetic energy in rigid transverse rotation;
+    equilibrium: the relative equilibrium linearised about (its ``deflected``, ``deflection_deg``, ``axes``).
     """
     w: float
     a: np.ndarray
@@ -52,15 +54,36 @@ class LinearResult:
     frequency_rad_s: float
     participation: float
     rigid_frequency_rad_s: float
+    equilibrium: RelativeEquilibrium | None = None
 
     @property
     def nutation_eigenvalue(self) -> complex:
         return complex(self.eigenvalues[self.mode])
 
     @property
+    def unstable_modes(self) -> np.ndarray:
+        """Indices of the growing modes other than the nutation (and its conjugate): Re(lambda) >
+        :data:`UNSTABLE_RTOL` w + :data:`ROUNDOFF_RTOL` |lambda|max. Empty when steady spin is stable but
+        for the nutation."""
+        lam = self.eigenvalues
+        nut = lam[self.mode]
+        other = (np.abs(lam - nut) > 0) & (np.abs(lam - np.conj(nut)) > 0)
+        return np.flatnonzero(other & (lam.real > UNSTABLE_RTOL * self.w + ROUNDOFF_RTOL * self.fastest_rate))
+
+    @property
     def fastest_rate(self) -> float:
         """Largest |lambda| (1/s): sets the integrator's step."""
         return float(np.abs(self.eigenvalues).max())
+
+
+#: A mode other than the nutation grows when Re(lambda) > UNSTABLE_RTOL w + ROUNDOFF_RTOL |lambda|max
+#: (1/s). Relative to the spin, not to the fastest mode: a stiff swirl mode (near-zero spin inertia:
+#: |lambda|max ~ 5e6 1/s) must not hide a tipping mode of 1.4 1/s. The zero modes of symmetry directions
+#: (free swirl, the ring of off-axis poses) come out of the eigensolver at |Re| < 1e-13 |lambda|max on
+#: every bundled and tested model; a slosh mode growing slower than 1e-6 w (e-folding in 1.6e5 s at
+#: 60 rpm) would not matter against the nutation's minutes.
+UNSTABLE_RTOL = 1e-6
+ROUNDOFF_RTOL = 1e-12
 
 
 def state_matrix(sm: SloshModel, q: np.ndarray, v: np.ndarray, dyn: Dynamics | None = None) -> np.ndarray:
@@ -74,8 +97,9 @@ def state_matrix(sm: SloshModel, q: np.ndarray, v: np.ndarray, dyn: Dynamics | N
     joint_cols = np.arange(6, nv)
     nj = len(joint_cols)
     a = np.zeros((nv + nj, nv + nj))
-    a[:nv, :nv] = ddq_dv + minv @ dtau_dv
-    a[:nv, nv:] = (ddq_dq + minv @ dtau_dq)[:, joint_cols]
+    with np.errstate(all="ignore"):  # overflowing mass properties: linearize refuses the non-finite A
+        a[:nv, :nv] = ddq_dv + minv @ dtau_dv
+        a[:nv, nv:] = (ddq_dq + minv @ dtau_dq)[:, joint_cols]
     # du/dt = Jr(u)^-1 v_j: identity to first order at the neutral pose (u = 0)
     a[nv:, joint_cols] = np.eye(nj)
     return a
@@ -86,14 +110,51 @@ def equilibrium_residual(dyn: Dynamics, q: np.ndarray, v: np.ndarray) -> float:
     return acceleration_residual(dyn, q, v)
 
 
-def linearize(sm: SloshModel, w: float, axes: StackAxes | None = None) -> LinearResult:
-    """Linearise about steady spin at ``w`` rad/s (see module doc) and pick out the nutation mode."""
-    # Steady spin must be a relative equilibrium: the neutral pose when it is one, else the pose Newton
-    # finds on the steady-spin conditions (slosh bodies at rest relative to the core, spin axis the
-    # deflected stack's principal axis); SloshModelError naming the body when there is none.
+def linearize(sm: SloshModel, w: float, axes: StackAxes | None = None,
+              refuse_unstable: bool = True) -> LinearResult:
+    """Linearise about steady spin at ``w`` rad/s (see module doc) and pick out the nutation mode.
+
+    Steady spin must be a relative equilibrium: the neutral pose when it is one, else the pose Newton
+    finds on the steady-spin conditions (:mod:`slosh_pin.equilibrium`; SloshModelError naming the body
+    when there is none). When a mode other than the nutation grows there and the equilibrium is a
+    maximum or saddle of the effective potential (a slosh body whose spring is weaker than the
+    centrifugal pull of its own tilt), the stack is linearised about the equilibrium it falls into
+    instead (:func:`~slosh_pin.equilibrium.escape_saddle`: off-axis, deflected). If a mode other than
+    the nutation still grows, there is no nutation time constant: SloshModelError, unless
+    ``refuse_unstable`` is False (then see :attr:`LinearResult.unstable_modes`).
+    """
     dyn = Dynamics(sm)
     eq = relative_equilibrium(sm, w, axes, dyn)
-    axes, q, v = eq.axes, eq.q, eq.v
+    lin = _linearize_at(sm, eq, dyn)
+    if lin.unstable_modes.size:
+        fallen = escape_saddle(sm, w, eq, dyn)
+        if fallen is not None:
+            lin = _linearize_at(sm, fallen, dyn)
+    if refuse_unstable and lin.unstable_modes.size:
+        raise _unstable_error(sm, lin)
+    return lin
+
+
+def _unstable_error(sm: SloshModel, lin: LinearResult) -> SloshModelError:
+    """The error for steady spin that a slosh mode, not the nutation, makes unstable."""
+    k = lin.unstable_modes[int(np.argmax(lin.eigenvalues[lin.unstable_modes].real))]
+    lam = complex(lin.eigenvalues[k])
+    nv = sm.model.nv
+    joints = np.linalg.norm(np.abs(lin.eigenvectors[nv:, k]).reshape(-1, 3), axis=1)
+    name = sm.slosh[int(np.argmax(joints))].name if joints.size else "?"
+    eq = lin.equilibrium
+    where = "steady spin" + (f" about the deflected equilibrium (slosh joints turned up to "
+                             f"{eq.deflection_deg.max():.3g} deg)" if eq is not None and eq.deflected else "")
+    return SloshModelError(
+        f"{sm.source}: {where} at {lin.w:.6g} rad/s ({lin.w * 60 / (2 * np.pi):.4g} rpm) is unstable in a "
+        f"slosh mode, not only in the nutation: eigenvalue {lam.real:.4g}{lam.imag:+.4g}j 1/s (grows by e "
+        f"every {1 / lam.real:.3g} s), mostly joint {name!r}; the slosh bodies do not stay in relative "
+        f"equilibrium, so there is no nutation time constant (stiffen that pivot or spin slower)")
+
+
+def _linearize_at(sm: SloshModel, eq: RelativeEquilibrium, dyn: Dynamics) -> LinearResult:
+    """Linearise about the relative equilibrium ``eq`` and pick out the nutation mode."""
+    w, axes, q, v = eq.w, eq.axes, eq.q, eq.v
     from .timeconst import check_stable_spin  # (timeconst imports this module)
     check_stable_spin(sm, axes)
     check_nutation_exists(sm, axes)
@@ -136,4 +197,4 @@ def linearize(sm: SloshModel, w: float, axes: StackAxes | None = None) -> Linear
     best_score = float(score[best])
     lk = lam[best]
     tau = np.inf if lk.real == 0 else 1.0 / lk.real
-    return LinearResult(w, a, lam, vec, best, float(tau), float(abs(lk.imag)), best_score, w_rigid)
+    return LinearResult(w, a, lam, vec, best, float(tau), float(abs(lk.imag)), best_score, w_rigid, eq)

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from . import builder, load
+from .equilibrium import potential_curvature
 from .errors import SloshModelError
 from .fit import fit_time_constant
 from .flatley import flatley_damping, flatley_tau_min
@@ -158,6 +159,10 @@ def compute(out: Path, progress: bool = False, workers: int | None = None) -> di
         }
         res["fig6"] = {k: float(np.interp(54.74, [r["tank_pivot.stiffness.xy"] for r in v],
                                           [r["tau_s"] for r in v])) for k, v in curves.items()}
+        # below k_c the on-axis pendulum tips over (README, "Spin stability"); V_w'' = k - k_c in tilt
+        res["fig6_critical_k"] = float(-potential_curvature(
+            pend.with_params(tank_pivot_stiffness=(0.0, 0.0, 0.0)), 2 * np.pi).min())
+        res["fig6_min"] = minimum(curves["3-DOF (nominal)"])
         res["fig6_exact"] = {
             "3-DOF (nominal)": res["pendulum_60"]["linear"],
             "swirl locked (k_z = 1e4 N m/rad)": time_constant(
@@ -186,6 +191,8 @@ def compute(out: Path, progress: bool = False, workers: int | None = None) -> di
         write_csv(v, out / f"fig6_{label.split()[0].lower().replace('-', '')}.csv")
         axp.loglog([r["tank_pivot.stiffness.xy"] for r in v], [r["tau_s"] for r in v], label=label)
     axp.axvline(54.74, color="gray", ls=":", label="nominal k = 54.74")
+    axp.axvline(res["fig6_critical_k"], color="red", ls="--",
+                label=f"k_c = {res['fig6_critical_k']:.2f}: below it the pendulum tips off axis")
     axp.set(xlabel="pivot stiffness k (x, y), N m/rad", ylabel="time constant, s",
             title="Fig. 6: Triana pendulum, 60 rpm")
     _save(plt, fig, axp, out / "fig6_stiffness.png")
@@ -259,6 +266,11 @@ def report(res: dict) -> str:
           "first order, so the linear time constant is the same to "
           f"{abs(res['fig6_exact']['swirl locked (k_z = 1e4 N m/rad)'] / res['fig6_exact']['3-DOF (nominal)'] - 1):.1e} "
           "relative. This is where our model and the paper's remark differ.", "",
+          f"Lower stiffness gives a shorter tau, as the paper says, down to k_c = {res['fig6_critical_k']:.3f} "
+          "N m/rad: below it the spring is weaker than the centrifugal pull of the pendulum's own tilt, the "
+          "on-axis pose tips over, and the points there are about the off-axis pose the pendulum settles "
+          f"into (README, \"Spin stability\"), where tau rises again. The 3-DOF curve's minimum: "
+          f"{res['fig6_min']['tau_s']:.1f} s at k = {res['fig6_min']['tank_pivot.stiffness.xy']:.2f} N m/rad.", "",
           "## Sensitivity to the paper's ambiguous choices (linear, 60 rpm)", "",
           "| variant | tau nominal c (s) | min over damping (s) |", "|---|---|---|"]
     for r in res["sensitivity"]:

@@ -27,7 +27,7 @@ STEP_FACTOR = {"rk4": 0.1, "rk8": 0.4}
 
 def default_step(sm: SloshModel, w: float, integrator: str = "rk8") -> float:
     """Step (s) = STEP_FACTOR / max(|lambda|_max of the linearisation, w)."""
-    lin = linearize(sm, w)
+    lin = linearize(sm, w, refuse_unstable=False)
     return STEP_FACTOR[integrator] / max(lin.fastest_rate, w)
 
 
@@ -78,7 +78,7 @@ class _Health:
                 f"{self.n_steps}, dt = {self.h:.6g} s, {self.integrator}): {what}: {near_cut}")
         hint = "try a smaller dt"
         try:  # how the step compares with the fastest mode of steady spin (the default step's rule)
-            rate = linearize(self.sm, self.w).fastest_rate
+            rate = linearize(self.sm, self.w, refuse_unstable=False).fastest_rate
             hint += (f" (this one is {self.h * rate:.3g} / |lambda|max, the default "
                      f"{STEP_FACTOR[self.integrator]} / |lambda|max)")
         except SloshModelError:
@@ -193,9 +193,18 @@ def simulate(sm: SloshModel, rpm: float = 60.0, nutation_deg: float = 1.0, durat
         raise SloshModelError(f"{sm.source}: samples_per_spin={samples_per_spin!r}: must be finite and > 0")
     if stop_growth is not None and not _real(stop_growth) > 1:
         raise SloshModelError(f"{sm.source}: stop_growth={stop_growth!r}: must be None or a factor > 1")
-    # Start from steady spin about the relative equilibrium (the neutral pose unless a slosh body is
-    # pulled out of it by the spin: slosh_pin.equilibrium), with the spin axis of that pose.
-    eq = relative_equilibrium(sm, w)
+    # Start from steady spin about the relative equilibrium the linearisation settles on (the neutral
+    # pose unless a slosh body is pulled out of it or tips over from it: slosh_pin.equilibrium), with the
+    # spin axis of that pose. A slosh mode that grows there is not refused: the run shows what happens.
+    try:
+        lin = linearize(sm, w, refuse_unstable=False)
+        eq = lin.equilibrium
+    except SloshModelError:
+        if dt is None:  # the default step is sized from the linearisation
+            raise
+        # no nutation mode to linearise (e.g. spin about the intermediate axis): still simulate, from the
+        # equilibrium the spin pulls the slosh bodies to, and let the run show what happens
+        lin, eq = None, relative_equilibrium(sm, w)
     axes = eq.axes
     if q0 is None or v0 is None:
         q0, v0 = eq.initial_state(sm, nutation_deg)
@@ -207,7 +216,7 @@ def simulate(sm: SloshModel, rpm: float = 60.0, nutation_deg: float = 1.0, durat
                 raise SloshModelError(f"{sm.source}: q0[{i}:{i + 4}]: quaternion norm "
                                       f"{np.linalg.norm(q0[i:i + 4]):.12g}, must be 1")
     try:
-        h = default_step(sm, w, integrator) if dt is None else float(dt)
+        h = STEP_FACTOR[integrator] / max(lin.fastest_rate, w) if dt is None else float(dt)
     except (TypeError, ValueError):
         raise SloshModelError(f"{sm.source}: dt={dt!r}: not a number") from None
     if not (math.isfinite(h) and h > 0):

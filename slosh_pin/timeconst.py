@@ -73,6 +73,7 @@ def time_constant(sm: SloshModel, rpm: float = 60.0, method: str = "linear", nut
         lin = linearize(sm, w, axes)
         return TimeConstant("linear", float(rpm), lin.tau_s, lin.frequency_rad_s, lin)
     if method == "simulate":
+        linearize(sm, w, axes)  # refuses steady spin a slosh mode makes unstable: no time constant to fit
         hist = simulate(sm, rpm, nutation_deg=nutation_deg, duration=duration, **sim_options)
         fit = fit_time_constant(hist.t, hist.nutation)
         return TimeConstant("simulate", float(rpm), fit.tau_s, nutation_frequency(hist), (fit, hist))

@@ -115,6 +115,8 @@ def test_paper_writes_everything(tmp_path):
     for name in ("triana_pendulum", "triana_slug", "fuse_burnout"):
         tau = sp.time_constant(sp.load(name), 60).tau_s
         assert f"{tau:.1f}" in report or f"{tau:.2f}" in report, name
+    # Fig. 6's tipping stiffness, against the hand derivation of tests/test_stability.py (9.87785)
+    assert "k_c = 9.878 N m/rad" in report
     rows = list(csv.DictReader(open(out / "table1.csv")))
     assert [round(float(r["c_F"]), 4) for r in rows] == [12.4657, 14.3836, 16.3014]
     # a second run into its own folder is allowed; a folder with the user's files is refused
@@ -123,3 +125,18 @@ def test_paper_writes_everything(tmp_path):
     r = run("paper", "--out", str(tmp_path / "mine"))
     assert r.returncode == 2 and "did not write" in r.stderr
     assert (tmp_path / "mine" / "notes.txt").read_text() == "mine"
+
+
+def test_timeconst_reports_a_tipped_pendulum():
+    """Below k_c (9.88 N m/rad at 60 rpm) the pendulum tips over: the answer is about the off-axis pose,
+    and the command says so (text and JSON), with the engine's deflection."""
+    sm = sp.load("triana_pendulum").with_params(tank_pivot_stiffness=(5.0, 5.0, 0.0))
+    eq = sp.linearize(sm, 60).equilibrium
+    r = run("timeconst", "triana_pendulum", "--set", "tank_pivot.stiffness=5,5,0")
+    assert r.returncode == 0, r.stderr
+    assert f"tank_pivot turned {eq.deflection_deg[0]:.4g} deg from neutral" in r.stdout
+    r = run("timeconst", "triana_pendulum", "--json")
+    assert json.loads(r.stdout)["deflection_deg"] == {}
+    r = run("timeconst", "triana_pendulum", "--rpm", "150", "--json")
+    assert json.loads(r.stdout)["deflection_deg"]["tank_pivot"] == pytest.approx(
+        float(sp.linearize(sp.load("triana_pendulum"), 150).equilibrium.deflection_deg[0]), rel=1e-9)

@@ -460,12 +460,14 @@ def test_simulation_matches_own_integration(triana_pendulum):
     assert np.array([quat_log(q[7:11]) for q in hist.q[-3:]]) == pytest.approx(sol.y[9:, -3:].T, abs=1e-9)
 
 
-@pytest.mark.parametrize("k, c", [(54.74, 13.147), (54.74, 0.05), (54.74, 150.0), (5.0, 4.569), (20.0, 1.0),
+@pytest.mark.parametrize("k, c", [(54.74, 13.147), (54.74, 0.05), (54.74, 150.0), (12.0, 4.569), (20.0, 1.0),
                                   (400.0, 40.0)])
 def test_nutation_mode_selection_across_pivot_parameters(triana_pendulum, k, c):
     """slosh_pin.linear picks the nutation mode by kinetic-energy projection; here it is the eigenvalue
     nearest the rigid stack's (isolated by 10x). Same eigenvalue over the Fig. 5 / Fig. 6 parameter range,
-    including c = 13.147 N m s/rad, where the literal model's tau is smallest (1013.4 s; paper 1043)."""
+    including c = 13.147 N m s/rad, where the literal model's tau is smallest (1013.4 s; paper 1043).
+    (Stiffness stays above k_c = 9.88 N m/rad: below it the on-axis pose tips over and slosh_pin linearises
+    about the off-axis pose instead: tests/test_stability.py.)"""
     lin = sp.linearize(triana_pendulum.with_params(tank_pivot_stiffness=(k, k, 0.0), tank_pivot_damping=c), 60)
     tau, freq, _ = pendulum_linear(triana_pendulum_params(stiffness=(k, k, 0.0), damping=(c,) * 3))
     assert lin.tau_s == pytest.approx(tau, rel=1e-6)

@@ -1,0 +1,108 @@
+"""A slosh body that tips over: centrifugal softening beats the pivot spring (README, "Spin stability").
+
+An on-axis pendulum tilted by theta moves mass off the spin axis; at fixed spin w the effective potential
+V_w = 1/2 k theta^2 - 1/2 w^2 I_spin(theta) then curves down once k < k_c = w^2 B, with (derived here
+by hand, second order in theta, from the paper's numbers: no Pinocchio)
+
+    B = m L^2 (1 - m/M) + I_t - I_s - (m L_z z_b + I_t - I_s)^2 / (I_T - I_S)
+
+(m, L_z, z_b: bob mass, its arm and height above the stack's CM; I_t, I_s: its own moments; I_T, I_S:
+the stack's). Below k_c the neutral pose is a maximum of V_w, the damped pendulum falls off it to a ring
+of off-axis poses, and steady spin is linearised about one of those.
+"""
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import slosh_pin as sp
+from slosh_pin import builder, linear
+from slosh_pin.equilibrium import escape_saddle, potential_curvature, relative_equilibrium
+from slosh_pin.spin import stack_axes, steady_spin_velocity
+
+W = 2 * math.pi
+
+
+def critical_stiffness(w: float) -> float:
+    """k_c (N m/rad) of the literal Triana pendulum (module doc), from the paper's numbers."""
+    m, a_z = builder.TRIANA_M2, -builder.TRIANA_L2
+    i_t, i_s = 0.0, builder.TRIANA_IO / builder.TRIANA_PROPELLANT * m
+    z_b = builder.TRIANA_TANK_Z - builder.TRIANA_H1 - builder.TRIANA_CM_Z + a_z
+    big_t, big_s = builder.TRIANA_IT, builder.TRIANA_ISPIN
+    b = (m * a_z**2 * (1 - m / builder.TRIANA_MASS) + i_t - i_s
+         - (m * a_z * z_b + i_t - i_s) ** 2 / (big_t - big_s))
+    return w * w * b
+
+
+def with_k(sm, k):
+    return sm.with_params(tank_pivot_stiffness=(k, k, 0.0))
+
+
+def test_critical_stiffness_closed_form(triana_pendulum):
+    """Just above k_c the on-axis pose is kept; just below, the pendulum tips, by an angle growing as
+    sqrt(k_c - k) (a pitchfork). k_c = 9.878 N m/rad at 60 rpm, 61.74 at 150 rpm (above the nominal 54.74)."""
+    k_c = critical_stiffness(W)
+    assert k_c == pytest.approx(9.8779, abs=1e-3)
+    # the engine's curvature of V_w (finite differences of Pinocchio's RNEA) with the tilt spring off
+    curv = potential_curvature(with_k(triana_pendulum, 0.0), W)
+    assert curv[:2] == pytest.approx([-k_c, -k_c], rel=1e-6) and abs(curv[2]) < 1e-6 * k_c
+    above = with_k(triana_pendulum, k_c * 1.001)
+    assert escape_saddle(above, W, relative_equilibrium(above, W)) is None
+    lin = sp.linearize(above, 60)
+    assert not lin.equilibrium.deflected and lin.unstable_modes.size == 0
+    angles = []
+    for frac in (0.01, 0.04):
+        below = with_k(triana_pendulum, k_c * (1 - frac))
+        lin = sp.linearize(below, 60)
+        assert lin.equilibrium.deflected and lin.unstable_modes.size == 0
+        angles.append(math.radians(float(lin.equilibrium.deflection_deg[0])))
+    assert angles[0] < 0.15 and angles[1] / angles[0] == pytest.approx(2.0, rel=0.02)
+    # the same law at 150 rpm: the nominal spring is too weak there
+    assert critical_stiffness(2.5 * W) == pytest.approx(6.25 * k_c, rel=1e-12) and 6.25 * k_c > 54.74
+    assert sp.linearize(triana_pendulum, 150).equilibrium.deflected
+
+
+def test_tipped_pendulum_settles_where_escape_says(triana_pendulum):
+    """From the on-axis pose (k = 5 < k_c) with a 1e-3 rad/s nudge, the simulated pendulum swings out and
+    settles at the relative equilibrium of the spin rate it ends with (the swing-out raises I_spin, and
+    the momentum is conserved, so the spin slows): angle to 0.005 deg, |H| = I_spin w to 1e-4."""
+    sm = with_k(triana_pendulum, 5.0)
+    q0 = pin.neutral(sm.model)
+    v0 = steady_spin_velocity(sm, stack_axes(sm), W)
+    v0[6] += 1e-3
+    h = sp.simulate(sm, 60, duration=150.0, q0=q0, v0=v0, stop_growth=None)
+    late = h.t > 100.0
+    angle = np.degrees(np.linalg.norm(h.joint_angles[late, 0], axis=1))
+    w_end = float(h.spin_rate[late].mean())
+    assert w_end < W * (1 - 1e-4)
+    eq = escape_saddle(sm, w_end, relative_equilibrium(sm, w_end))
+    assert eq.deflection_deg[0] == pytest.approx(53.64, abs=0.01)
+    assert angle.mean() == pytest.approx(eq.deflection_deg[0], abs=0.005)
+    assert np.linalg.norm(h.momentum[-1]) == pytest.approx(eq.axes.i_spin * w_end, rel=1e-4)
+
+
+@pytest.mark.parametrize("k", [5.0, 1.0])
+def test_linear_equals_simulate_about_the_tipped_pose(triana_pendulum, k):
+    """Both methods about the off-axis equilibrium: simulate (0.1 deg nutation, 300 s) equals linear to
+    1e-4 (measured 1.3e-5 and 1.9e-5)."""
+    sm = with_k(triana_pendulum, k)
+    lin = sp.time_constant(sm, 60, "linear")
+    assert lin.detail.equilibrium.deflected
+    sim = sp.time_constant(sm, 60, "simulate", nutation_deg=0.1, duration=300.0)
+    assert sim.tau_s == pytest.approx(lin.tau_s, rel=1e-4)
+
+
+def test_growing_slosh_mode_is_refused(triana_pendulum, monkeypatch):
+    """When a slosh mode grows and there is no lower equilibrium to fall into (here: the search is made
+    to find none), there is no nutation time constant: a clear error from both methods, not a number."""
+    sm = with_k(triana_pendulum, 5.0)
+    monkeypatch.setattr(linear, "escape_saddle", lambda *a: None)
+    for method in ("linear", "simulate"):
+        with pytest.raises(sp.SloshModelError) as e:
+            sp.time_constant(sm, 60, method, duration=10.0)
+        msg = str(e.value)
+        assert "unstable in a slosh mode" in msg and "mostly joint 'tank_pivot'" in msg
+        assert "eigenvalue 0.4773+0.5014j" in msg and "no nutation time constant" in msg
+    lin = linear.linearize(sm, W, refuse_unstable=False)
+    assert lin.unstable_modes.size == 2  # the tipping mode and its conjugate
