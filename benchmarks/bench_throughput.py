@@ -21,11 +21,11 @@ from slosh_pin.spin import initial_state
 
 from common import RPM, W, fmt_s, load, table, time_interleaved, triana_disc_urdf
 
-SP_LADDER = {"rk8": (0.2, 0.1, 0.05, 0.025), "rk4": (0.025, 0.0125, 0.00625)}
+SP_LADDER = {"rk8": (0.25, 0.2, 0.1, 0.05, 0.025), "rk4": (0.025, 0.0125, 0.00625)}
 SP_REF = {"full": ("rk8", 0.0125), "quick": ("rk8", 0.025)}
 MJ_LADDER = (0.08, 0.04, 0.02, 0.01, 0.005, 0.0025, 0.00125)
 MJ_REF = {"full": 0.0003125, "quick": 0.000625}
-TARGETS = (1e-6, 1e-7, 1e-8, 1e-9, 1e-10)
+TARGETS = (1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10)
 
 
 def _interp(points, target):

@@ -10,7 +10,7 @@
 
 Everything reported is a ratio measured in this run; absolute times (min/median/max over repeats) are
 context. ``--quick`` (the CI smoke test, about a minute) shortens runs and repeats; it must run, not be
-fast. MuJoCo and threadpoolctl (``pip install mujoco threadpoolctl``) are benchmark-only dependencies.
+fast. MuJoCo (``pip install mujoco``, the ``bench`` extra) is a benchmark-only dependency.
 """
 from __future__ import annotations
 

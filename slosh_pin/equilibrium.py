@@ -324,25 +324,28 @@ KICK = 0.05
 
 
 def escape_saddle(sm: SloshModel, w: float, eq: RelativeEquilibrium,
-                  dyn: Dynamics | None = None) -> RelativeEquilibrium | None:
-    """The relative equilibrium the damped slosh bodies fall into from ``eq`` when ``eq`` is a maximum
-    or saddle of V_w: Newton down from ``eq`` pushed :data:`KICK` along the most negative curvature.
+                  dyn: Dynamics | None = None) -> list[RelativeEquilibrium]:
+    """The relative equilibria the damped slosh bodies fall into from ``eq`` when ``eq`` is a maximum
+    or saddle of V_w: Newton down from ``eq`` pushed :data:`KICK` either way along the most negative
+    curvature; the lower pose, or both when they are equally low (mirror images, e.g. a second pendulum
+    off the axis; the spin sense can still tell their time constants apart). Empty when V_w curves upward
+    in every direction at ``eq`` (nothing to fall into: an instability there is not a static one).
 
     The case: a pendulum on the spin axis whose spring is weaker than the centrifugal pull of its own
     tilt (Triana: k < 9.88 N m/rad at 60 rpm, 61.7 at 150 rpm; the critical k grows as w^2). Its neutral
     pose satisfies the steady-spin conditions but tips over, to a ring of off-axis poses (any direction
-    about the axis, by symmetry: the push picks one). None when V_w curves upward in every direction at
-    ``eq`` (nothing to fall into: an instability there is not a static one).
+    about the axis, by symmetry: the push picks one).
 
     Whether ``eq`` tips is decided by the dynamics, not by V_w alone: :func:`slosh_pin.linear.linearize`
     calls this only when a slosh mode of its linearisation grows (gyroscopic coupling can hold a body on
-    a maximum of V_w; with damping it rarely does for long).
+    a maximum of V_w; with damping it rarely does for long). Raises SloshModelError, naming the body, when
+    the descent finds no pose where the model holds.
     """
     dyn = dyn or Dynamics(sm)
     prob = _Problem(sm, w)
     lam, vec = np.linalg.eigh(prob.hessian(eq.q))
     if not lam.size or not lam.min() < -1e-9 * np.abs(lam).max():
-        return None
+        return []
     kick = vec[:, int(np.argmin(lam))]
     per_joint = np.linalg.norm(kick.reshape(-1, 3), axis=1)
     kick = KICK * kick / per_joint.max()
@@ -354,7 +357,13 @@ def escape_saddle(sm: SloshModel, w: float, eq: RelativeEquilibrium,
             f"steady-spin pose at {w:.6g} rad/s (its pivot spring is weaker than the centrifugal pull of its "
             f"own tilt: the effective potential curves down, {lam.min():.4g} N m/rad), and no stable "
             f"equilibrium was found off it: {why}")
-    return _descend(sm, prob, dyn, w, prob.pose(eq.q, kick), refuse)
+    found = [_descend(sm, prob, dyn, w, prob.pose(eq.q, sign * kick), refuse) for sign in (1.0, -1.0)]
+    energy = [prob.potential(f.q) for f in found]
+    low = min(energy)
+    keep = [f for f, e in zip(found, energy) if e <= low + 1e-9 * abs(low)]
+    if len(keep) == 2 and np.abs(pin.difference(sm.model, keep[0].q, keep[1].q)).max() < 1e-6:
+        keep = keep[:1]  # the same pose from both sides
+    return keep
 
 
 def potential_curvature(sm: SloshModel, w: float, q: np.ndarray | None = None) -> np.ndarray:

@@ -62,13 +62,15 @@ class LinearResult:
 
     @property
     def unstable_modes(self) -> np.ndarray:
-        """Indices of the growing modes other than the nutation (and its conjugate): Re(lambda) >
-        :data:`UNSTABLE_RTOL` w + :data:`ROUNDOFF_RTOL` |lambda|max. Empty when steady spin is stable but
+        """Indices of the growing modes other than the nutation (and its conjugate) and the zero modes
+        of symmetry directions (|lambda| <= ZERO_RTOL w): Re(lambda) > min(UNSTABLE_RTOL w,
+        NUTATION_RTOL |Re lambda_nut|) + ROUNDOFF_RTOL |lambda|max. Empty when steady spin is stable but
         for the nutation."""
         lam = self.eigenvalues
         nut = lam[self.mode]
-        other = (np.abs(lam - nut) > 0) & (np.abs(lam - np.conj(nut)) > 0)
-        return np.flatnonzero(other & (lam.real > UNSTABLE_RTOL * self.w + ROUNDOFF_RTOL * self.fastest_rate))
+        other = (np.abs(lam - nut) > 0) & (np.abs(lam - np.conj(nut)) > 0) & (np.abs(lam) > ZERO_RTOL * self.w)
+        tol = min(UNSTABLE_RTOL * self.w, NUTATION_RTOL * abs(nut.real)) + ROUNDOFF_RTOL * self.fastest_rate
+        return np.flatnonzero(other & (lam.real > tol))
 
     @property
     def fastest_rate(self) -> float:
@@ -76,14 +78,17 @@ class LinearResult:
         return float(np.abs(self.eigenvalues).max())
 
 
-#: A mode other than the nutation grows when Re(lambda) > UNSTABLE_RTOL w + ROUNDOFF_RTOL |lambda|max
-#: (1/s). Relative to the spin, not to the fastest mode: a stiff swirl mode (near-zero spin inertia:
-#: |lambda|max ~ 5e6 1/s) must not hide a tipping mode of 1.4 1/s. The zero modes of symmetry directions
-#: (free swirl, the ring of off-axis poses) come out of the eigensolver at |Re| < 1e-13 |lambda|max on
-#: every bundled and tested model; a slosh mode growing slower than 1e-6 w (e-folding in 1.6e5 s at
-#: 60 rpm) would not matter against the nutation's minutes.
+#: A mode other than the nutation grows when Re(lambda) > min(UNSTABLE_RTOL w, NUTATION_RTOL |Re
+#: lambda_nut|) + ROUNDOFF_RTOL |lambda|max (1/s). Relative to the spin and to the nutation's own growth
+#: (a lightly damped pendulum tips slowly, but still 25x faster than its very slow nutation grows: it must
+#: not pass as stable), not to the fastest mode (a stiff swirl mode, near-zero spin inertia: |lambda|max
+#: ~ 5e6 1/s, must not hide a tipping mode of 1.4 1/s). Modes with |lambda| <= ZERO_RTOL w are the zero
+#: modes of symmetry directions (a free swirl, the ring of off-axis poses: |Re| < 1e-13 |lambda|max on the
+#: bundled and tested models, more when damping is below ~1e-6 N m s/rad) and do not count.
 UNSTABLE_RTOL = 1e-6
+NUTATION_RTOL = 1e-2
 ROUNDOFF_RTOL = 1e-12
+ZERO_RTOL = 1e-6
 
 
 def state_matrix(sm: SloshModel, q: np.ndarray, v: np.ndarray, dyn: Dynamics | None = None) -> np.ndarray:
@@ -127,9 +132,15 @@ def linearize(sm: SloshModel, w: float, axes: StackAxes | None = None,
     eq = relative_equilibrium(sm, w, axes, dyn)
     lin = _linearize_at(sm, eq, dyn)
     if lin.unstable_modes.size:
-        fallen = escape_saddle(sm, w, eq, dyn)
-        if fallen is not None:
-            lin = _linearize_at(sm, fallen, dyn)
+        try:
+            fallen = escape_saddle(sm, w, eq, dyn)
+        except SloshModelError:  # it tips, to nowhere the model holds: no time constant
+            if refuse_unstable:
+                raise
+            fallen = []
+        if fallen:
+            # of the equally low poses (mirror images the spin sense tells apart), the worst case
+            lin = max((_linearize_at(sm, f, dyn) for f in fallen), key=lambda r: r.nutation_eigenvalue.real)
     if refuse_unstable and lin.unstable_modes.size:
         raise _unstable_error(sm, lin)
     return lin

@@ -220,7 +220,7 @@ def _run_pool(jobs, n, bar, fn=None) -> list[dict]:
     out: list[dict | None] = [None] * len(jobs)
     lost = []
     chunks = max(1, len(jobs) // (4 * n))
-    with ProcessPoolExecutor(max_workers=n) as ex:
+    with ProcessPoolExecutor(max_workers=n, initializer=_one_blas_thread) as ex:
         futs = {}
         for start in range(0, len(jobs), chunks):
             idx = list(range(start, min(start + chunks, len(jobs))))
@@ -235,13 +235,22 @@ def _run_pool(jobs, n, bar, fn=None) -> list[dict]:
                 continue
             bar and bar.update(len(idx))
     for i in sorted(lost):
-        with ProcessPoolExecutor(max_workers=1) as ex:
+        with ProcessPoolExecutor(max_workers=1, initializer=_one_blas_thread) as ex:
             try:
                 out[i] = ex.submit(fn, [jobs[i]]).result()[0]
             except BrokenProcessPool:
                 out[i] = {"tau_s": math.nan, "frequency_rad_s": math.nan, "error": "worker process died"}
         bar and bar.update()
     return out  # type: ignore[return-value]
+
+
+def _one_blas_thread() -> None:
+    """Worker start-up: one BLAS/OpenMP thread per worker process. n workers already fill n cores; with
+    the default (one thread per core each) they fight over them, and the many-tank eigenproblems of a
+    sweep slowed from 84 ms to 0.3-3.5 s a point (README, "Performance"). Dask's nanny does the same
+    for its workers by default."""
+    from threadpoolctl import threadpool_limits
+    threadpool_limits(1)
 
 
 def _chunk(jobs) -> list[dict]:

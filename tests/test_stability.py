@@ -18,6 +18,7 @@ import pytest
 
 import slosh_pin as sp
 from slosh_pin import builder, linear
+from slosh_pin.builder import Pendulum, core_for_totals, write_urdf
 from slosh_pin.equilibrium import escape_saddle, potential_curvature, relative_equilibrium
 from slosh_pin.spin import stack_axes, steady_spin_velocity
 
@@ -48,7 +49,7 @@ def test_critical_stiffness_closed_form(triana_pendulum):
     curv = potential_curvature(with_k(triana_pendulum, 0.0), W)
     assert curv[:2] == pytest.approx([-k_c, -k_c], rel=1e-6) and abs(curv[2]) < 1e-6 * k_c
     above = with_k(triana_pendulum, k_c * 1.001)
-    assert escape_saddle(above, W, relative_equilibrium(above, W)) is None
+    assert escape_saddle(above, W, relative_equilibrium(above, W)) == []
     lin = sp.linearize(above, 60)
     assert not lin.equilibrium.deflected and lin.unstable_modes.size == 0
     angles = []
@@ -76,7 +77,7 @@ def test_tipped_pendulum_settles_where_escape_says(triana_pendulum):
     angle = np.degrees(np.linalg.norm(h.joint_angles[late, 0], axis=1))
     w_end = float(h.spin_rate[late].mean())
     assert w_end < W * (1 - 1e-4)
-    eq = escape_saddle(sm, w_end, relative_equilibrium(sm, w_end))
+    eq = escape_saddle(sm, w_end, relative_equilibrium(sm, w_end))[0]
     assert eq.deflection_deg[0] == pytest.approx(53.64, abs=0.01)
     assert angle.mean() == pytest.approx(eq.deflection_deg[0], abs=0.005)
     assert np.linalg.norm(h.momentum[-1]) == pytest.approx(eq.axes.i_spin * w_end, rel=1e-4)
@@ -97,7 +98,7 @@ def test_growing_slosh_mode_is_refused(triana_pendulum, monkeypatch):
     """When a slosh mode grows and there is no lower equilibrium to fall into (here: the search is made
     to find none), there is no nutation time constant: a clear error from both methods, not a number."""
     sm = with_k(triana_pendulum, 5.0)
-    monkeypatch.setattr(linear, "escape_saddle", lambda *a: None)
+    monkeypatch.setattr(linear, "escape_saddle", lambda *a: [])
     for method in ("linear", "simulate"):
         with pytest.raises(sp.SloshModelError) as e:
             sp.time_constant(sm, 60, method, duration=10.0)
@@ -106,3 +107,55 @@ def test_growing_slosh_mode_is_refused(triana_pendulum, monkeypatch):
         assert "eigenvalue 0.4773+0.5014j" in msg and "no nutation time constant" in msg
     lin = linear.linearize(sm, W, refuse_unstable=False)
     assert lin.unstable_modes.size == 2  # the tipping mode and its conjugate
+
+
+def test_lightly_damped_pendulum_still_tips(triana_pendulum):
+    """c = 1e-5 N m s/rad: the pendulum tips slowly (Re 2.4e-6 1/s), but 25x faster than the nutation
+    grows: the threshold follows the nutation's own growth, so it is not passed off as stable
+    (independent review)."""
+    sm = triana_pendulum.with_params(tank_pivot_stiffness=(5.0, 5.0, 0.0), tank_pivot_damping=1e-5)
+    lin = sp.linearize(sm, 60)
+    assert lin.equilibrium.deflection_deg[0] == pytest.approx(53.66, abs=0.01)
+    assert lin.unstable_modes.size == 0 and lin.tau_s > 1e6
+
+
+def _urdf(tmp_path, name, tanks):
+    core = core_for_totals("core", builder.TRIANA_MASS, (0, 0, builder.TRIANA_CM_Z),
+                           (builder.TRIANA_IT, builder.TRIANA_IT, builder.TRIANA_ISPIN), tanks)
+    path = tmp_path / f"{name}.urdf"
+    path.write_text(write_urdf(name, core, tanks))
+    return sp.load(path)
+
+
+def test_tipping_to_nowhere(tmp_path):
+    """Four soft radial pendulums pointing inward tip over to the spring's 180 deg cut: no time constant
+    (clear error naming the body), but refuse_unstable=False returns the linearisation with its growing
+    modes, and simulate still runs (independent review)."""
+    tanks = [Pendulum(f"p{i}", f"l{i}", (0.6 * math.cos(a), 0.6 * math.sin(a), builder.TRIANA_CM_Z),
+                      (-0.1 * math.cos(a), -0.1 * math.sin(a), 0.0), 20.0, (0.01,) * 3, (5.0, 5.0, 0.0),
+                      (4.569,) * 3) for i, a in enumerate(np.arange(4) * math.pi / 2)]
+    sm = _urdf(tmp_path, "inward", tanks)
+    with pytest.raises(sp.SloshModelError, match="tips over from its steady-spin pose"):
+        sp.time_constant(sm, 60)
+    lin = linear.linearize(sm, W, refuse_unstable=False)
+    assert lin.unstable_modes.size > 0 and not lin.equilibrium.deflected
+    h = sp.simulate(sm, 60, duration=2.0, stop_growth=None)
+    assert np.abs(h.joint_angles).max() > 0.05  # on its way out
+
+
+def test_mirror_poses_give_the_worst_case(tmp_path):
+    """An on-axis soft pendulum beside a radial one tips to either of two mirror poses, equally low in
+    V_w, that the spin sense tells apart: linearize reports the shorter time constant (independent
+    review: 208.6 vs 203.4 s)."""
+    z = builder.TRIANA_TANK_Z - builder.TRIANA_H1
+    tanks = [Pendulum("axial", "bob", (0, 0, z), (0, 0, -builder.TRIANA_L2), 49.44, (0.01, 0.01, 0.35),
+                      (5.0, 5.0, 0.0), (4.569,) * 3),
+             Pendulum("radial", "side", (0.8, 0, builder.TRIANA_CM_Z), (0.3, 0, 0), 60.0, (0.01, 0.01, 0.35),
+                      (3.0, 3.0, 0.0), (4.569,) * 3)]
+    sm = _urdf(tmp_path, "mirror", tanks)
+    eq = relative_equilibrium(sm, W)
+    poses = escape_saddle(sm, W, eq)
+    assert len(poses) == 2
+    taus = sorted(linear._linearize_at(sm, p, sp.dynamics.Dynamics(sm)).tau_s for p in poses)
+    assert taus[1] / taus[0] > 1.01  # the two really differ
+    assert sp.linearize(sm, 60).tau_s == pytest.approx(taus[0], rel=1e-8)

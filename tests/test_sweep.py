@@ -75,3 +75,14 @@ def test_bad_dask_address(triana_pendulum):
     pytest.importorskip("distributed")
     with pytest.raises(SloshModelError, match="cannot connect"):
         sweep(triana_pendulum, {"rpm": [60.0]}, dask="tcp://127.0.0.1:1")
+
+
+def _blas_threads(jobs):
+    import numpy  # noqa: F401  (the BLAS a worker uses is numpy's)
+    from threadpoolctl import threadpool_info
+    return [sorted({p["num_threads"] for p in threadpool_info()}) for _ in jobs]
+
+
+def test_local_workers_run_one_blas_thread():
+    """n workers on n cores: each gets one BLAS thread (the default is one per core in every worker)."""
+    assert _run_pool([()] * 4, 2, None, fn=_blas_threads) == [[1]] * 4
