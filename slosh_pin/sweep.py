@@ -129,7 +129,8 @@ def sweep(sm: SloshModel, vary: dict[str, object], rpm: float = 60.0, method: st
     """Time constant over the grid of ``vary`` (``{name: values or SPEC}``, one or two names).
 
     fixed: extra ``{name: value}`` settings on every point. workers: local processes (default all
-    cores; 1 = serial in this process). dask: a Dask scheduler address (``tcp://host:8786``) instead of
+    cores, except for linear sweeps of fewer than :data:`SERIAL_LINEAR_BELOW` points, which are
+    quicker in this process; 1 = serial in this process). dask: a Dask scheduler address (``tcp://host:8786``) instead of
     local processes. options: passed to :func:`slosh_pin.time_constant` (e.g. duration for simulate).
     Returns one record per point: the varied and fixed values, rpm, method, tau_s (s),
     frequency_rad_s, error ("" when the point succeeded).
@@ -178,6 +179,12 @@ def _is_plain(sm: SloshModel) -> bool:
         return False
 
 
+#: With the default workers, a linear sweep of fewer points than this runs in this process: a point
+#: takes ~0.5 ms, a process pool ~0.2 s to start and fill (benchmarks/bench_sweep.py: 200 points, 2040
+#: points/s serial, 940 on 2 workers). Give workers= to force a pool.
+SERIAL_LINEAR_BELOW = 2000
+
+
 def _run(jobs, workers, dask, progress, reloadable, sm) -> list[dict]:
     if reloadable is None:
         # parameters were changed in memory: send them along as fixed settings on every point
@@ -197,6 +204,8 @@ def _run(jobs, workers, dask, progress, reloadable, sm) -> list[dict]:
         if dask:
             return _run_dask(jobs, dask, bar)
         n = workers or os.cpu_count() or 1
+        if workers is None and all(j[3] == "linear" for j in jobs) and len(jobs) < SERIAL_LINEAR_BELOW:
+            n = 1  # quicker in this process than starting a pool (see SERIAL_LINEAR_BELOW)
         if n <= 1 or len(jobs) == 1:
             out = []
             for j in jobs:

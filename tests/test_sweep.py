@@ -86,3 +86,19 @@ def _blas_threads(jobs):
 def test_local_workers_run_one_blas_thread():
     """n workers on n cores: each gets one BLAS thread (the default is one per core in every worker)."""
     assert _run_pool([()] * 4, 2, None, fn=_blas_threads) == [[1]] * 4
+
+
+def test_short_linear_sweep_skips_the_pool(triana_pendulum, monkeypatch):
+    """A default-workers linear sweep below SERIAL_LINEAR_BELOW points runs here (quicker than a pool);
+    same numbers as an explicit pool."""
+    import importlib
+    sweep_mod = importlib.import_module("slosh_pin.sweep")
+    pooled = sweep(triana_pendulum, {"tank_pivot.damping": "1:20:6"}, workers=2)
+
+    def no_pool(*a, **k):
+        raise AssertionError("a pool was started")
+    monkeypatch.setattr(sweep_mod, "_run_pool", no_pool)
+    here = sweep(triana_pendulum, {"tank_pivot.damping": "1:20:6"})
+    assert [r["tau_s"] for r in here] == pytest.approx([r["tau_s"] for r in pooled], rel=1e-12)
+    with pytest.raises(AssertionError, match="pool was started"):
+        sweep(triana_pendulum, {"tank_pivot.damping": "1:20:6"}, workers=2)
