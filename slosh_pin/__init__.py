@@ -26,9 +26,11 @@ def load(model, name=None) -> SloshModel:
     return load_urdf(p, name=name or p.stem)
 
 
-def linearize(sm: SloshModel, rpm: float = 60.0) -> LinearResult:
-    """Linearisation about steady spin at ``rpm`` (see :mod:`slosh_pin.linear`)."""
-    return _linearize(sm, check_rpm(rpm, f"{sm.source}: "))
+def linearize(sm: SloshModel, rpm: float = 60.0, refuse_unstable: bool = True) -> LinearResult:
+    """Linearisation about steady spin at ``rpm`` (see :func:`slosh_pin.linear.linearize`; with
+    ``refuse_unstable=False`` a slosh mode that grows beside the nutation is reported in
+    ``LinearResult.unstable_modes`` instead of raising)."""
+    return _linearize(sm, check_rpm(rpm, f"{sm.source}: "), refuse_unstable=refuse_unstable)
 
 
 __all__ = ["SloshModelError", "SloshModel", "SloshJoint", "History", "LinearResult", "TimeConstant",

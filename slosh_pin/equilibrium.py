@@ -8,7 +8,7 @@ that moves the stack's CM and tilts its principal axis.
 
 The steady-spin conditions, for joint rotations R_j = exp(u_j) (u in each joint's local tangent, as
 ``pin.integrate``), with the spin axis a(u) re-derived as the principal axis of the *deflected* stack
-nearest the root link's z axis (:func:`stack_axes_at`) and the CM at rest:
+nearest the root link's z axis (:func:`slosh_pin.spin.stack_axes` of that pose) and the CM at rest:
 
     r(u) = rnea(q(u), v_spin(u), 0)[joints] - tau_spring(q(u))[joints] = 0        (N m)
 
@@ -141,21 +141,6 @@ def spring_cut_crossed(sm: SloshModel, q_before: np.ndarray, q_after: np.ndarray
     return ""
 
 
-def stack_axes_at(sm: SloshModel, q: np.ndarray) -> StackAxes:
-    """:func:`slosh_pin.spin.stack_axes` for the stack in pose ``q`` (same axis and sign conventions)."""
-    model = sm.model
-    data = model.createData()
-    pin.ccrba(model, data, q, np.zeros(model.nv))
-    inertia = data.Ig.inertia.copy()
-    com = data.com[0].copy()
-    moments, axes = np.linalg.eigh(inertia)
-    spin_index = int(np.argmax(np.abs(axes[2, :])))
-    axes = axes * np.sign(axes[np.argmax(np.abs(axes), axis=0), range(3)])
-    if axes[2, spin_index] < 0:
-        axes[:, spin_index] *= -1
-    return StackAxes(float(data.Ig.mass), com, inertia, moments, axes, spin_index)
-
-
 #: The spin axis's moment and a transverse one closer than this (relative) are equal to rounding.
 DEGENERATE_RTOL = 1e-9
 
@@ -174,6 +159,11 @@ def check_nutation_exists(sm: SloshModel, axes: StackAxes) -> None:
 
 def _tolerance(w: float, axes: StackAxes) -> float:
     return EQUILIBRIUM_RTOL * w * w * max(1.0, float(np.linalg.norm(axes.com)))
+
+
+def _torque_balanced(prob: "_Problem", q: np.ndarray, w: float, axes: StackAxes) -> bool:
+    """The joints' torque imbalance r(u) (N m) below EQUILIBRIUM_RTOL w^2 I_spin."""
+    return float(np.abs(prob.gradient(q)).max()) <= EQUILIBRIUM_RTOL * w * w * axes.i_spin
 
 
 def acceleration_residual(dyn: Dynamics, q: np.ndarray, v: np.ndarray) -> float:
@@ -196,7 +186,7 @@ class _Problem:
         return pin.integrate(self.model, q, np.concatenate([np.zeros(6), du]))
 
     def state(self, q: np.ndarray) -> tuple[StackAxes, np.ndarray]:
-        axes = stack_axes_at(self.sm, q)
+        axes = stack_axes(self.sm, q)
         return axes, steady_spin_velocity(self.sm, axes, self.w)
 
     def gradient(self, q: np.ndarray) -> np.ndarray:
@@ -208,7 +198,7 @@ class _Problem:
 
     def potential(self, q: np.ndarray) -> float:
         """V_w (J): pivot springs minus the rigid spin's kinetic energy at fixed w."""
-        axes = stack_axes_at(self.sm, q)
+        axes = stack_axes(self.sm, q)
         return spring_energy(self.dyn.pivots, q) - 0.5 * self.w**2 * axes.i_spin
 
     def hessian(self, q: np.ndarray, eps: float = 1e-6) -> np.ndarray:
@@ -311,7 +301,9 @@ def _descend(sm: SloshModel, prob: "_Problem", dyn: Dynamics, w: float, q: np.nd
                                     f"{singular}")
         axes, v = prob.state(q)
         resid = acceleration_residual(dyn, q, v)
-        if resid <= _tolerance(w, axes):
+        # balanced when the accelerations vanish, or the pivot torques do (a slosh body of tiny inertia
+        # turns a rounding-level torque into a large acceleration: 1e-15 N m / 1e-9 kg m^2)
+        if resid <= _tolerance(w, axes) or _torque_balanced(prob, q, w, axes):
             return _polish(prob, dyn, RelativeEquilibrium(w, q, v, axes, theta, resid, it))
         if alpha < 1e-6 and np.linalg.norm(alpha * step) < 1e-14:
             break

@@ -8,7 +8,7 @@ import pinocchio as pin
 
 from .dynamics import Dynamics
 from .equilibrium import relative_equilibrium, spring_cut_crossed, spring_singularity
-from .errors import SloshModelError
+from .errors import SloshModelError, finite_numbers
 from .history import History
 from .integrate import RKMK, LieChart, tableau
 from .linear import linearize
@@ -157,15 +157,7 @@ def _real(x) -> float:
 
 
 def _check_start(sm: SloshModel, name: str, x, size: int) -> np.ndarray:
-    try:
-        arr = np.array(x, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        raise SloshModelError(f"{sm.source}: {name}: not an array of numbers") from None
-    if arr.size != size:
-        raise SloshModelError(f"{sm.source}: {name}: {arr.size} values, the model has {size}")
-    if not np.all(np.isfinite(arr)):
-        raise SloshModelError(f"{sm.source}: {name}: not finite")
-    return arr
+    return finite_numbers(x, size, f"{sm.source}: {name}")
 
 
 def simulate(sm: SloshModel, rpm: float = 60.0, nutation_deg: float = 1.0, duration: float = 3000.0,

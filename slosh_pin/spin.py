@@ -60,11 +60,12 @@ class StackAxes:
         return self.i_spin > max(self.i_transverse)
 
 
-def stack_axes(sm: SloshModel) -> StackAxes:
-    """Mass properties of the stack with every slosh body at its neutral pose, base at the origin."""
+def stack_axes(sm: SloshModel, q: np.ndarray | None = None) -> StackAxes:
+    """Mass properties of the stack in pose ``q`` (default: every slosh body at its neutral pose), base
+    at the origin; the spin axis is the principal axis nearest the root link's z axis."""
     model = sm.model
     data = model.createData()
-    q = pin.neutral(model)
+    q = pin.neutral(model) if q is None else q
     pin.ccrba(model, data, q, np.zeros(model.nv))
     inertia = data.Ig.inertia.copy()
     com = data.com[0].copy()

@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from .errors import SloshModelError
+from .errors import SloshModelError, finite_numbers
 
 SLOSH_MODELS = ("pendulum", "slug")
 SUPPORTED_JOINTS = ("fixed", "floating")
@@ -156,16 +156,7 @@ def _floats(text, n: int, source: str, where: str, default=None) -> np.ndarray:
         if default is None:
             raise SloshModelError(f"{source}: {where}: missing")
         return np.array(default, dtype=float)
-    parts = text.split()
-    try:
-        vals = np.array([float(p) for p in parts], dtype=float)
-    except (ValueError, OverflowError):
-        raise SloshModelError(f"{source}: {where}={text!r}: not a number") from None
-    if vals.size != n:
-        raise SloshModelError(f"{source}: {where}={text!r}: expected {n} numbers, got {vals.size}")
-    if not np.all(np.isfinite(vals)):
-        raise SloshModelError(f"{source}: {where}={text!r}: not finite")
-    return vals
+    return finite_numbers(text.split(), n, f"{source}: {where}={text!r}")
 
 
 def _origin(elem, source: str, where: str) -> pin.SE3:

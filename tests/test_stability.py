@@ -137,7 +137,7 @@ def test_tipping_to_nowhere(tmp_path):
     sm = _urdf(tmp_path, "inward", tanks)
     with pytest.raises(sp.SloshModelError, match="tips over from its steady-spin pose"):
         sp.time_constant(sm, 60)
-    lin = linear.linearize(sm, W, refuse_unstable=False)
+    lin = sp.linearize(sm, 60, refuse_unstable=False)
     assert lin.unstable_modes.size > 0 and not lin.equilibrium.deflected
     h = sp.simulate(sm, 60, duration=2.0, stop_growth=None)
     assert np.abs(h.joint_angles).max() > 0.05  # on its way out
@@ -159,3 +159,16 @@ def test_mirror_poses_give_the_worst_case(tmp_path):
     taus = sorted(linear._linearize_at(sm, p, sp.dynamics.Dynamics(sm)).tau_s for p in poses)
     assert taus[1] / taus[0] > 1.01  # the two really differ
     assert sp.linearize(sm, 60).tau_s == pytest.approx(taus[0], rel=1e-8)
+
+
+def test_tipping_with_a_near_zero_spin_inertia(tmp_path):
+    """Pendulum spin inertia 1e-9 kg m^2: the tipped pose is found whatever the last bit of w (the
+    balance is judged by the pivot torques, not only by accelerations that a 1e-9 inertia blows up;
+    independent review: 60 rpm failed where 2 pi rad/s passed), and at the same angle for both."""
+    path = tmp_path / "tiny_spin.urdf"
+    path.write_text(builder.triana_pendulum(pendulum_spin=1e-9))
+    sm = with_k(sp.load(path), 5.0)
+    a, b = sp.linearize(sm, 60), linear.linearize(sm, W)
+    assert a.equilibrium.deflection_deg[0] == pytest.approx(73.42, abs=0.01)
+    assert a.equilibrium.deflection_deg[0] == pytest.approx(b.equilibrium.deflection_deg[0], abs=1e-6)
+    assert a.tau_s == pytest.approx(b.tau_s, rel=1e-6)

@@ -266,7 +266,7 @@ def test_bad_rpm(triana_slug, rpm, call):
     ({"integrator": "euler"}, "integrator='euler'"), ({"samples_per_spin": 0}, "samples_per_spin=0"),
     ({"stop_growth": 0.5}, "stop_growth=0.5"), ({"nutation_deg": 95.0}, "nutation_deg=95.0"),
     ({"nutation_deg": math.nan}, "nutation_deg=nan"), ({"nutation_deg": -1.0}, "nutation_deg=-1.0"),
-    ({"q0": np.zeros(3), "v0": np.zeros(9)}, "q0: 3 values"),
+    ({"q0": np.zeros(3), "v0": np.zeros(9)}, "q0: expected 11 numbers, got 3"),
     ({"q0": np.r_[np.zeros(6), 2.0, 0, 0, 0, 1], "v0": np.zeros(9)}, "q0[3:7]: quaternion norm 2"),
     ({"q0": np.r_[np.zeros(6), 1.0, 0, 0, 0, 1], "v0": np.full(9, np.nan)}, "v0: not finite"),
 ])
