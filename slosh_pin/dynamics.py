@@ -29,8 +29,11 @@ class Dynamics:
                       and list(pv.idx_v) == list(range(6, self.model.nv, 3)))
 
     def torque(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """Pivot spring/damper generalised forces (nv,), N m (:func:`slosh_pin.pivot.pivot_torque`).
-        The returned array is reused by the next call."""
+        """Pivot spring/damper generalised forces (nv,), N m (:func:`slosh_pin.pivot.pivot_torque`)."""
+        return self._torque(q, v).copy()
+
+    def _torque(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """:meth:`torque` for the hot loop: on the lean path, a buffer the next call overwrites."""
         if not self._lean:
             return pivot_torque(self.pivots, q, v, self.model.nv)
         qs, vs = q.tolist(), v.tolist()
@@ -42,7 +45,7 @@ class Dynamics:
 
     def acceleration(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """dv/dt (nv,) from ``pin.aba`` with the pivot spring/damper torques."""
-        return pin.aba(self.model, self.data, q, v, self.torque(q, v))
+        return pin.aba(self.model, self.data, q, v, self._torque(q, v))
 
     def energy(self, q: np.ndarray, v: np.ndarray, theta: np.ndarray | None = None) -> float:
         """Kinetic plus pivot-spring energy (J); theta: the joints' rotation vectors at q, if known."""

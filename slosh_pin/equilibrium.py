@@ -161,9 +161,11 @@ def _tolerance(w: float, axes: StackAxes) -> float:
     return EQUILIBRIUM_RTOL * w * w * max(1.0, float(np.linalg.norm(axes.com)))
 
 
-def _torque_balanced(prob: "_Problem", q: np.ndarray, w: float, axes: StackAxes) -> bool:
-    """The joints' torque imbalance r(u) (N m) below EQUILIBRIUM_RTOL w^2 I_spin."""
-    return float(np.abs(prob.gradient(q)).max()) <= EQUILIBRIUM_RTOL * w * w * axes.i_spin
+def _torque_balanced(prob: "_Problem", q: np.ndarray, stiffness: float) -> bool:
+    """The joints' torque imbalance r(u) (N m) below what EQUILIBRIUM_RTOL rad of joint angle would make
+    at the effective potential's largest curvature ``stiffness`` (N m/rad): a scale of the bodies
+    themselves, not of the stack (a 3e-4 kg pendulum's torques are far below any stack-sized one)."""
+    return float(np.abs(prob.gradient(q)).max()) <= EQUILIBRIUM_RTOL * stiffness
 
 
 def acceleration_residual(dyn: Dynamics, q: np.ndarray, v: np.ndarray) -> float:
@@ -303,7 +305,7 @@ def _descend(sm: SloshModel, prob: "_Problem", dyn: Dynamics, w: float, q: np.nd
         resid = acceleration_residual(dyn, q, v)
         # balanced when the accelerations vanish, or the pivot torques do (a slosh body of tiny inertia
         # turns a rounding-level torque into a large acceleration: 1e-15 N m / 1e-9 kg m^2)
-        if resid <= _tolerance(w, axes) or _torque_balanced(prob, q, w, axes):
+        if resid <= _tolerance(w, axes) or _torque_balanced(prob, q, big):
             return _polish(prob, dyn, RelativeEquilibrium(w, q, v, axes, theta, resid, it))
         if alpha < 1e-6 and np.linalg.norm(alpha * step) < 1e-14:
             break

@@ -9,6 +9,8 @@ class SloshModelError(ValueError):
 def finite_numbers(raw, n: int, label: str) -> np.ndarray:
     """``raw`` (numbers, or strings of numbers) as ``n`` finite floats, else a SloshModelError
     "``label``: not a number / expected n numbers, got m / not finite"."""
+    if raw is None:
+        raise SloshModelError(f"{label}: not a number")
     try:
         arr = np.array(raw, dtype=float).reshape(-1)
     except (TypeError, ValueError, OverflowError):

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
+import scipy.linalg
 
 from .dynamics import Dynamics
 from .equilibrium import (RelativeEquilibrium, acceleration_residual, check_nutation_exists, escape_saddle,
@@ -43,7 +44,9 @@ class LinearResult:
     a: state matrix of x = (v, joint tangents); eigenvalues (1/s); mode: index of the nutation mode;
     tau_s: 1/Re(lambda) (s, negative = decaying); frequency_rad_s: |Im(lambda)| (body frame);
     participation: fraction (0..1) of the mode's kinetic energy in rigid transverse rotation;
-    equilibrium: the relative equilibrium linearised about (its ``deflected``, ``deflection_deg``, ``axes``).
+    equilibrium: the relative equilibrium linearised about (its ``deflected``, ``deflection_deg``, ``axes``);
+    eigenvalue_error: each eigenvalue's rounding error bound (1/s), EIG_SAFETY eps |A|_F kappa_k with
+    kappa_k = 1 / |y_k^H x_k| its condition number (unit left and right eigenvectors).
     """
     w: float
     a: np.ndarray
@@ -55,6 +58,7 @@ class LinearResult:
     participation: float
     rigid_frequency_rad_s: float
     equilibrium: RelativeEquilibrium | None = None
+    eigenvalue_error: np.ndarray | None = None
 
     @property
     def nutation_eigenvalue(self) -> complex:
@@ -64,12 +68,13 @@ class LinearResult:
     def unstable_modes(self) -> np.ndarray:
         """Indices of the growing modes other than the nutation (and its conjugate) and the zero modes
         of symmetry directions (|lambda| <= ZERO_RTOL w): Re(lambda) > min(UNSTABLE_RTOL w,
-        NUTATION_RTOL |Re lambda_nut|) + ROUNDOFF_RTOL |lambda|max. Empty when steady spin is stable but
-        for the nutation."""
+        NUTATION_RTOL |Re lambda_nut|) + the eigenvalue's own rounding error bound. Empty when steady
+        spin is stable but for the nutation."""
         lam = self.eigenvalues
         nut = lam[self.mode]
         other = (np.abs(lam - nut) > 0) & (np.abs(lam - np.conj(nut)) > 0) & (np.abs(lam) > ZERO_RTOL * self.w)
-        tol = min(UNSTABLE_RTOL * self.w, NUTATION_RTOL * abs(nut.real)) + ROUNDOFF_RTOL * self.fastest_rate
+        err = self.eigenvalue_error if self.eigenvalue_error is not None else 0.0
+        tol = min(UNSTABLE_RTOL * self.w, NUTATION_RTOL * abs(nut.real)) + err
         return np.flatnonzero(other & (lam.real > tol))
 
     @property
@@ -79,15 +84,16 @@ class LinearResult:
 
 
 #: A mode other than the nutation grows when Re(lambda) > min(UNSTABLE_RTOL w, NUTATION_RTOL |Re
-#: lambda_nut|) + ROUNDOFF_RTOL |lambda|max (1/s). Relative to the spin and to the nutation's own growth
+#: lambda_nut|) + its rounding error bound (1/s). Relative to the spin and to the nutation's own growth
 #: (a lightly damped pendulum tips slowly, but still 25x faster than its very slow nutation grows: it must
-#: not pass as stable), not to the fastest mode (a stiff swirl mode, near-zero spin inertia: |lambda|max
-#: ~ 5e6 1/s, must not hide a tipping mode of 1.4 1/s). Modes with |lambda| <= ZERO_RTOL w are the zero
-#: modes of symmetry directions (a free swirl, the ring of off-axis poses: |Re| < 1e-13 |lambda|max on the
-#: bundled and tested models, more when damping is below ~1e-6 N m s/rad) and do not count.
+#: not pass as stable). The rounding bound is each eigenvalue's own, EIG_SAFETY eps |A|_F kappa_k, not a
+#: fraction of the fastest mode: a stiff swirl mode (near-zero spin inertia, |lambda|max = c / I up to
+#: 5e12 1/s) must not hide a well-conditioned tipping mode of 0.6 1/s, while a defective zero mode
+#: (kappa huge) never counts. Modes with |lambda| <= ZERO_RTOL w are the zero modes of symmetry directions
+#: (a free swirl, the ring of off-axis poses) and do not count either.
 UNSTABLE_RTOL = 1e-6
 NUTATION_RTOL = 1e-2
-ROUNDOFF_RTOL = 1e-12
+EIG_SAFETY = 100.0
 ZERO_RTOL = 1e-6
 
 
@@ -175,7 +181,10 @@ def _linearize_at(sm: SloshModel, eq: RelativeEquilibrium, dyn: Dynamics) -> Lin
         raise SloshModelError(
             f"{sm.source}: the linearisation at {w:.6g} rad/s is not finite (mass properties, stiffness "
             "or damping out of any physical range overflow the dynamics)")
-    lam, vec = np.linalg.eig(a)
+    lam, left, vec = scipy.linalg.eig(a, left=True, right=True)  # same LAPACK geev as numpy, plus y_k
+    with np.errstate(divide="ignore"):
+        kappa = 1.0 / np.abs(np.einsum("ij,ij->j", np.conj(left), vec))
+    eig_error = EIG_SAFETY * np.finfo(float).eps * np.linalg.norm(a) * kappa
 
     # Rigid transverse rotations about the CM, as generalised velocities (joints at rest).
     nv = model.nv
@@ -208,4 +217,5 @@ def _linearize_at(sm: SloshModel, eq: RelativeEquilibrium, dyn: Dynamics) -> Lin
     best_score = float(score[best])
     lk = lam[best]
     tau = np.inf if lk.real == 0 else 1.0 / lk.real
-    return LinearResult(w, a, lam, vec, best, float(tau), float(abs(lk.imag)), best_score, w_rigid, eq)
+    return LinearResult(w, a, lam, vec, best, float(tau), float(abs(lk.imag)), best_score, w_rigid, eq,
+                        eig_error)

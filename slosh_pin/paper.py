@@ -160,8 +160,9 @@ def compute(out: Path, progress: bool = False, workers: int | None = None) -> di
         res["fig6"] = {k: float(np.interp(54.74, [r["tank_pivot.stiffness.xy"] for r in v],
                                           [r["tau_s"] for r in v])) for k, v in curves.items()}
         # below k_c the on-axis pendulum tips over (README, "Spin stability"); V_w'' = k - k_c in tilt
-        res["fig6_critical_k"] = float(-potential_curvature(
-            pend.with_params(tank_pivot_stiffness=(0.0, 0.0, 0.0)), 2 * np.pi).min())
+        res["fig6_critical_k"], res["fig6_critical_k_small_spin"] = (
+            float(-potential_curvature(m.with_params(tank_pivot_stiffness=(0.0, 0.0, 0.0)), 2 * np.pi).min())
+            for m in (pend, no_swirl))
         res["fig6_min"] = minimum(curves["3-DOF (nominal)"])
         res["fig6_exact"] = {
             "3-DOF (nominal)": res["pendulum_60"]["linear"],
@@ -193,6 +194,8 @@ def compute(out: Path, progress: bool = False, workers: int | None = None) -> di
     axp.axvline(54.74, color="gray", ls=":", label="nominal k = 54.74")
     axp.axvline(res["fig6_critical_k"], color="red", ls="--",
                 label=f"k_c = {res['fig6_critical_k']:.2f}: below it the pendulum tips off axis")
+    axp.axvline(res["fig6_critical_k_small_spin"], color="green", ls="--",
+                label=f"k_c = {res['fig6_critical_k_small_spin']:.2f} for spin inertia ~ 0")
     axp.set(xlabel="pivot stiffness k (x, y), N m/rad", ylabel="time constant, s",
             title="Fig. 6: Triana pendulum, 60 rpm")
     _save(plt, fig, axp, out / "fig6_stiffness.png")
@@ -270,7 +273,8 @@ def report(res: dict) -> str:
           "N m/rad: below it the spring is weaker than the centrifugal pull of the pendulum's own tilt, the "
           "on-axis pose tips over, and the points there are about the off-axis pose the pendulum settles "
           f"into (README, \"Spin stability\"), where tau rises again. The 3-DOF curve's minimum: "
-          f"{res['fig6_min']['tau_s']:.1f} s at k = {res['fig6_min']['tank_pivot.stiffness.xy']:.2f} N m/rad.", "",
+          f"{res['fig6_min']['tau_s']:.1f} s at k = {res['fig6_min']['tank_pivot.stiffness.xy']:.2f} N m/rad. "
+          f"With near-zero pendulum spin inertia k_c = {res['fig6_critical_k_small_spin']:.2f} N m/rad.", "",
           "## Sensitivity to the paper's ambiguous choices (linear, 60 rpm)", "",
           "| variant | tau nominal c (s) | min over damping (s) |", "|---|---|---|"]
     for r in res["sensitivity"]:

@@ -12,6 +12,7 @@ import functools
 import itertools
 import math
 import os
+import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
@@ -129,8 +130,8 @@ def sweep(sm: SloshModel, vary: dict[str, object], rpm: float = 60.0, method: st
     """Time constant over the grid of ``vary`` (``{name: values or SPEC}``, one or two names).
 
     fixed: extra ``{name: value}`` settings on every point. workers: local processes (default all
-    cores, except for linear sweeps of fewer than :data:`SERIAL_LINEAR_BELOW` points, which are
-    quicker in this process; 1 = serial in this process). dask: a Dask scheduler address (``tcp://host:8786``) instead of
+    cores, except for linear sweeps short enough to be quicker in this process: :data:`SERIAL_BUDGET_S`;
+    1 = serial in this process). dask: a Dask scheduler address (``tcp://host:8786``) instead of
     local processes. options: passed to :func:`slosh_pin.time_constant` (e.g. duration for simulate).
     Returns one record per point: the varied and fixed values, rpm, method, tau_s (s),
     frequency_rad_s, error ("" when the point succeeded).
@@ -179,10 +180,11 @@ def _is_plain(sm: SloshModel) -> bool:
         return False
 
 
-#: With the default workers, a linear sweep of fewer points than this runs in this process: a point
-#: takes ~0.5 ms, a process pool ~0.2 s to start and fill (benchmarks/bench_sweep.py: 200 points, 2040
-#: points/s serial, 940 on 2 workers). Give workers= to force a pool.
-SERIAL_LINEAR_BELOW = 2000
+#: With the default workers, a linear sweep whose points would take less than this (s) in this process
+#: runs here (timed on its first point): a Triana point takes ~0.5 ms, a process pool ~0.2 s to start
+#: and fill (benchmarks/bench_sweep.py: 200 points, 2040 points/s serial, 940 on 2 workers), while a
+#: 32-tank point takes 30-80 ms and is worth the pool. Give workers= to choose yourself.
+SERIAL_BUDGET_S = 0.5
 
 
 def _run(jobs, workers, dask, progress, reloadable, sm) -> list[dict]:
@@ -204,15 +206,22 @@ def _run(jobs, workers, dask, progress, reloadable, sm) -> list[dict]:
         if dask:
             return _run_dask(jobs, dask, bar)
         n = workers or os.cpu_count() or 1
-        if workers is None and all(j[3] == "linear" for j in jobs) and len(jobs) < SERIAL_LINEAR_BELOW:
-            n = 1  # quicker in this process than starting a pool (see SERIAL_LINEAR_BELOW)
-        if n <= 1 or len(jobs) == 1:
-            out = []
+        first = []
+        if workers is None and n > 1 and all(j[3] == "linear" for j in jobs):
+            # time one point here: a sweep that takes less than SERIAL_BUDGET_S this way stays here
+            start = time.perf_counter()
+            first = [_safe_point(*jobs[0])]
+            bar and bar.update()
+            if (time.perf_counter() - start) * (len(jobs) - 1) < SERIAL_BUDGET_S:
+                n = 1
+            jobs = jobs[1:]
+        if n <= 1 or len(jobs) <= 1:
+            out = first
             for j in jobs:
                 out.append(_safe_point(*j))
                 bar and bar.update()
             return out
-        return _run_pool(jobs, n, bar)
+        return first + _run_pool(jobs, n, bar)
     finally:
         if bar is not None:
             bar.close()

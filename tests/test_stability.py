@@ -172,3 +172,36 @@ def test_tipping_with_a_near_zero_spin_inertia(tmp_path):
     assert a.equilibrium.deflection_deg[0] == pytest.approx(73.42, abs=0.01)
     assert a.equilibrium.deflection_deg[0] == pytest.approx(b.equilibrium.deflection_deg[0], abs=1e-6)
     assert a.tau_s == pytest.approx(b.tau_s, rel=1e-6)
+
+
+def test_tipping_of_a_tiny_pendulum(tmp_path):
+    """A pendulum scaled down (mass, inertia, damping by f; spring at half its own k_c) tips by an angle
+    that tends to a limit as f -> 0 (its pull on the stack vanishes): 54.302 deg for f = 2e-5, 6e-6 and
+    2e-8 alike. The descent judges balance by the body's own torque scale (independent review: a
+    stack-sized tolerance stopped a 3e-4 kg pendulum at 6e-8 deg)."""
+    z = builder.TRIANA_TANK_Z - builder.TRIANA_H1
+    angles = []
+    for m in (1e-3, 3e-4, 1e-6):
+        f = m / 49.44
+        tanks = [Pendulum("axial", "bob", (0, 0, z), (0, 0, -builder.TRIANA_L2), m, (0.01 * f, 0.01 * f, 0.35 * f),
+                          (5.0, 5.0, 0.0), (4.569 * f,) * 3)]
+        sm = _urdf(tmp_path, f"tiny{len(angles)}", tanks)
+        k_c = -potential_curvature(sm.with_params(axial_stiffness=(0.0, 0.0, 0.0)), W).min()
+        lin = sp.linearize(sm.with_params(axial_stiffness=(k_c / 2, k_c / 2, 0.0)), 60)
+        angles.append(float(lin.equilibrium.deflection_deg[0]))
+    assert angles == pytest.approx([54.3019] * 3, abs=1e-3)
+
+
+def test_tipping_beside_a_very_stiff_mode(tmp_path):
+    """Pendulum spin inertia 1e-12 kg m^2 makes a swirl mode of |lambda| = c / I ~ 5e12 1/s; a rounding
+    tolerance scaled by it (4.6 1/s) would hide the tipping mode (0.58 1/s) and return the on-axis tau
+    (404 s). Each eigenvalue's own error bound does not: the tipped answer of 1e-9 and 1e-6 inertia
+    (506.27 s, 45.27 deg at k = 15; independent review)."""
+    taus = []
+    for spin in (1e-6, 1e-12):
+        path = tmp_path / f"spin{spin:g}.urdf"
+        path.write_text(builder.triana_pendulum(pendulum_spin=spin))
+        lin = sp.linearize(with_k(sp.load(path), 15.0), 60)
+        assert lin.fastest_rate > 1e6 and lin.equilibrium.deflection_deg[0] == pytest.approx(45.27, abs=0.01)
+        taus.append(lin.tau_s)
+    assert taus[1] == pytest.approx(taus[0], rel=1e-4)

@@ -85,20 +85,27 @@ def _blas_threads(jobs):
 
 def test_local_workers_run_one_blas_thread():
     """n workers on n cores: each gets one BLAS thread (the default is one per core in every worker)."""
+    if _blas_threads([()]) == [[1]]:
+        pytest.skip("one BLAS thread here already: nothing to limit on this machine")
     assert _run_pool([()] * 4, 2, None, fn=_blas_threads) == [[1]] * 4
 
 
 def test_short_linear_sweep_skips_the_pool(triana_pendulum, monkeypatch):
-    """A default-workers linear sweep below SERIAL_LINEAR_BELOW points runs here (quicker than a pool);
-    same numbers as an explicit pool."""
+    """A default-workers linear sweep whose points would take under SERIAL_BUDGET_S here runs here
+    (quicker than starting a pool); same numbers as an explicit pool; a slow one still gets the pool."""
     import importlib
     sweep_mod = importlib.import_module("slosh_pin.sweep")
-    pooled = sweep(triana_pendulum, {"tank_pivot.damping": "1:20:6"}, workers=2)
+    grid = {"tank_pivot.damping": "1:20:6"}
+    pooled = sweep(triana_pendulum, grid, workers=2)
 
     def no_pool(*a, **k):
         raise AssertionError("a pool was started")
     monkeypatch.setattr(sweep_mod, "_run_pool", no_pool)
-    here = sweep(triana_pendulum, {"tank_pivot.damping": "1:20:6"})
+    here = sweep(triana_pendulum, grid)
     assert [r["tau_s"] for r in here] == pytest.approx([r["tau_s"] for r in pooled], rel=1e-12)
     with pytest.raises(AssertionError, match="pool was started"):
-        sweep(triana_pendulum, {"tank_pivot.damping": "1:20:6"}, workers=2)
+        sweep(triana_pendulum, grid, workers=2)
+    monkeypatch.setattr(sweep_mod, "SERIAL_BUDGET_S", 0.0)  # as if each point took long
+    monkeypatch.setattr(sweep_mod.os, "cpu_count", lambda: 2)  # (a 1-core runner has no pool to start)
+    with pytest.raises(AssertionError, match="pool was started"):
+        sweep(triana_pendulum, grid)
