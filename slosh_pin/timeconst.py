@@ -65,6 +65,11 @@ def time_constant(sm: SloshModel, rpm: float = 60.0, method: str = "linear", nut
     For "simulate": ``nutation_deg`` initial nutation, ``duration`` s, other options passed to
     :func:`slosh_pin.simulate.simulate` (dt, integrator, stop_growth, progress); the fit skips the first
     10% of the run (:data:`slosh_pin.fit.FIT_SKIP`).
+
+    Both methods work about the relative equilibrium :func:`slosh_pin.linear.linearize` settles on
+    (README, "Spin stability") and both refuse, with a SloshModelError, what has no nutation time
+    constant: spin about the intermediate axis, a stack with no nutation, or steady spin that a slosh
+    mode makes unstable. (``simulate`` itself runs such stacks: it only shows what happens.)
     """
     w = check_rpm(rpm, f"{sm.source}: ")
     axes = stack_axes(sm)
