@@ -182,9 +182,9 @@ def _linearize_at(sm: SloshModel, eq: RelativeEquilibrium, dyn: Dynamics) -> Lin
             f"{sm.source}: the linearisation at {w:.6g} rad/s is not finite (mass properties, stiffness "
             "or damping out of any physical range overflow the dynamics)")
     lam, left, vec = scipy.linalg.eig(a, left=True, right=True)  # same LAPACK geev as numpy, plus y_k
-    with np.errstate(divide="ignore"):
+    with np.errstate(divide="ignore", over="ignore"):  # a defective mode: kappa = inf, never "growing"
         kappa = 1.0 / np.abs(np.einsum("ij,ij->j", np.conj(left), vec))
-    eig_error = EIG_SAFETY * np.finfo(float).eps * np.linalg.norm(a) * kappa
+        eig_error = EIG_SAFETY * np.finfo(float).eps * np.linalg.norm(a) * kappa
 
     # Rigid transverse rotations about the CM, as generalised velocities (joints at rest).
     nv = model.nv
@@ -206,11 +206,17 @@ def _linearize_at(sm: SloshModel, eq: RelativeEquilibrium, dyn: Dynamics) -> Lin
     mdv = m @ dv
     energy = np.real(np.einsum("ij,ij->j", np.conj(dv), mdv))
     proj = b.T @ mdv
-    rigid = np.real(np.einsum("ij,ij->j", np.conj(proj), np.linalg.solve(b.T @ m @ b, proj)))
+    try:
+        rigid = np.real(np.einsum("ij,ij->j", np.conj(proj), np.linalg.solve(b.T @ m @ b, proj)))
+        w_rigid = axes.rigid_nutation_frequency(w)
+    except (np.linalg.LinAlgError, ZeroDivisionError):  # e.g. moments of 1e-308: their products underflow
+        raise SloshModelError(
+            f"{sm.source}: the stack's principal moments {np.array2string(axes.moments, precision=4)} kg m^2 "
+            "are out of any physical range (their products under- or overflow): no nutation mode can be "
+            "identified") from None
     candidate = (lam.imag > 1e-9 * max(1.0, w)) & (energy > 0)
     score = rigid / np.where(candidate, energy, 1.0)
     candidate &= np.isfinite(score)
-    w_rigid = axes.rigid_nutation_frequency(w)
     if not candidate.any():
         raise SloshModelError(f"{sm.source}: no oscillatory nutation mode found at {w:.6g} rad/s")
     best = int(np.argmax(np.where(candidate, score, -1.0)))

@@ -265,6 +265,26 @@ REGRESSIONS = {
 }
 
 
+#: Found by the deep profile of test_fuzz_plausible (session 2): loaded (the moments are positive and
+#: not singular relative to each other) but crashed in linearize, where their products underflow; now a
+#: SloshModelError from linearize.
+DENORMAL = ('<?xml version="1.0"?>\n<robot name="plausible"><link name="core"><inertial><origin xyz="0 {y} 0" '
+            'rpy="1 0 0" /><mass value="{m}" /><inertia ixx="1.11254e-308" iyy="2.22507e-313" izz="1.11252e-308" '
+            'ixy="0" ixz="0" iyz="0" /></inertial></link></robot>')
+LINEARISE_REGRESSIONS = {
+    "denormal moments, ZeroDivisionError": DENORMAL.format(y=1.281, m=5),
+    "denormal moments, singular Gram matrix": DENORMAL.format(y=1.25, m=1),
+}
+
+
+@pytest.mark.parametrize("case", sorted(LINEARISE_REGRESSIONS))
+def test_linearise_regression(case):
+    assert check(LINEARISE_REGRESSIONS[case].encode()) == "loaded, refused"
+    sm = sp.load_urdf(_DIR / "fuzz.urdf")
+    with pytest.raises(SloshModelError, match="out of any physical range"):
+        sp.time_constant(sm, 60.0)
+
+
 @pytest.mark.parametrize("case", sorted(REGRESSIONS))
 def test_regression(case):
     text, message = REGRESSIONS[case]
