@@ -82,9 +82,9 @@ class LieChart:
 
 
 class RKMK:
-    """The lean loop of :func:`rkmk_step` for a run at fixed step ``h`` s: h A and h b formed once,
-    the stage array allocated once, A's rows kept contiguous. Gives the same numbers as
-    :func:`rkmk_step` (tested to round-off)."""
+    """RKMK steps of fixed size ``h`` s: ``accel(q, v)`` returns dv/dt, ``dexpinv(model, q, u, v)``
+    returns Jr(u)^-1 v (default: the dense, any-joint form; :class:`LieChart` for the slosh_pin models).
+    h A and h b are formed once and the stage array allocated once, for the whole run."""
 
     def __init__(self, model: pin.Model, accel, h: float, tab: Tableau, dexpinv=dexp_inverse_generic):
         self.model, self.accel, self.dexpinv, self.h = model, accel, dexpinv, h
@@ -111,20 +111,6 @@ class RKMK:
 def rkmk_step(model: pin.Model, accel, q: np.ndarray, v: np.ndarray, h: float,
               tab: Tableau, dexpinv=dexp_inverse_generic) -> tuple[np.ndarray, np.ndarray]:
     """One RKMK step of size ``h`` s; ``accel(q, v)`` returns dv/dt; ``dexpinv(model, q, u, v)``
-    returns Jr(u)^-1 v (default: the dense, any-joint form)."""
-    s = len(tab.b)
-    nv = model.nv
-    k = np.empty((s, 2 * nv))  # rows: (du/dt, dv/dt) of each stage, combined in one product
-    ha = h * tab.a
-    for i in range(s):
-        if i == 0:
-            qi, vi = q, v
-            k[0, :nv] = v
-        else:
-            du_dv = ha[i, :i] @ k[:i]
-            vi = v + du_dv[nv:]
-            qi = pin.integrate(model, q, du_dv[:nv])
-            k[i, :nv] = dexpinv(model, q, du_dv[:nv], vi)
-        k[i, nv:] = accel(qi, vi)
-    step = h * (tab.b @ k)
-    return pin.integrate(model, q, step[:nv]), v + step[nv:]
+    returns Jr(u)^-1 v (default: the dense, any-joint form). A run of many steps keeps one
+    :class:`RKMK` instead."""
+    return RKMK(model, accel, h, tab, dexpinv).step(q, v)

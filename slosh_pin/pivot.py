@@ -58,6 +58,8 @@ class Pivots:
         if self.euler is None:
             object.__setattr__(self, "euler", np.zeros(len(self.idx_q), dtype=bool))
         object.__setattr__(self, "_any_euler", bool(np.any(self.euler)))
+        # the joints' rates fill v[6:] in order (the slosh_pin models): torques go in with one slice
+        object.__setattr__(self, "_packed", [int(i) for i in self.idx_v] == list(range(6, 6 + 3 * self.n, 3)))
         object.__setattr__(self, "_scalars", [
             (int(a), int(b), tuple(map(float, k)), tuple(map(float, c)))
             for a, b, k, c in zip(self.idx_q, self.idx_v, self.stiffness, self.damping)])
@@ -205,16 +207,24 @@ def spring_energy(pv: Pivots, q: np.ndarray, theta: np.ndarray | None = None) ->
 VECTORISE_FROM = 6
 
 
-def pivot_torque(pv: Pivots, q: np.ndarray, v: np.ndarray, nv: int) -> np.ndarray:
+def pivot_torque(pv: Pivots, q: np.ndarray, v: np.ndarray, nv: int, out: np.ndarray | None = None) -> np.ndarray:
     """Generalised force vector (nv,) of all pivot springs and dampers; zero on the free-flyer.
 
-    All joints in one vectorised step when there are many; :func:`pivot_torque_reference` (the
-    per-joint ``pin.log3`` / ``pin.Jlog3`` form) otherwise. Both agree to round-off (tested)."""
+    Few joints in plain floats, many in one vectorised step; both agree with
+    :func:`pivot_torque_reference` (the per-joint ``pin.log3`` / ``pin.Jlog3`` form, also the Euler-angle
+    law's) to round-off (tested). out: a zeroed (nv,) array to write the joints' entries into instead
+    of allocating one (the integrator's hot loop); the answer is the returned array."""
     if pv.any_euler:
         return pivot_torque_reference(pv, q, v, nv)
-    tau = np.zeros(nv)
+    tau = np.zeros(nv) if out is None else out
     if pv.n < VECTORISE_FROM:
         qs, vs = q.tolist(), v.tolist()
+        if pv._packed and nv == 6 + 3 * pv.n:
+            rows = []
+            for iq, iv, k, c in pv.scalars:
+                rows += joint_torque3(*qs[iq:iq + 4], *vs[iv:iv + 3], *k, *c)
+            tau[6:] = rows
+            return tau
         for iq, iv, k, c in pv.scalars:
             tau[iv:iv + 3] = joint_torque3(*qs[iq:iq + 4], *vs[iv:iv + 3], *k, *c)
         return tau

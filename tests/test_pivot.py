@@ -8,7 +8,7 @@ import slosh_pin as sp
 from slosh_pin import builder
 from slosh_pin.dynamics import Dynamics
 from slosh_pin.integrate import RKMK, LieChart, dexp_inverse_generic, rkmk_step, tableau
-from slosh_pin.pivot import (jr_inv_apply, pivot_torque, pivot_torque_reference, pivots_of,
+from slosh_pin.pivot import (VECTORISE_FROM, jr_inv_apply, pivot_torque, pivot_torque_reference, pivots_of,
                              quaternion_logs, rotation_vectors, spring_energy)
 from slosh_pin.spin import initial_state, nutation_angle
 
@@ -167,7 +167,8 @@ def test_lean_acceleration_equals_reference(which, three_tanks, many_tanks):
     sm = {"triana_pendulum": sp.load("triana_pendulum").with_params(tank_pivot_stiffness=(3, 5, 7)),
           "three": three_tanks, "many": many_tanks}[which]
     dyn = Dynamics(sm)
-    assert dyn._lean == (which != "many")  # the case under test takes the path it is meant to
+    # the case under test takes the path it is meant to: plain floats in one slice, or vectorised
+    assert (dyn.pivots.n < VECTORISE_FROM and dyn.pivots._packed) == (which != "many")
     ref = _reference_acceleration(sm)
     for q, v in _random_states(sm, 60, 6):
         a, b = dyn.acceleration(q, v), ref(q, v)
@@ -176,8 +177,9 @@ def test_lean_acceleration_equals_reference(which, three_tanks, many_tanks):
 
 @pytest.mark.parametrize("which", ["triana_pendulum", "three"])
 def test_lean_stepper_equals_reference_step(which, three_tanks):
-    """RKMK (h A formed once, blockwise chart, plain-float torques) against rkmk_step with the dense
-    dIntegrate solve and the per-joint Pinocchio torques: 50 rk8 steps of a nutating stack."""
+    """The run's stepper (blockwise chart, plain-float torques in a reused buffer) against single
+    rkmk_steps with the dense dIntegrate solve and the per-joint Pinocchio torques: 50 rk8 steps of a
+    nutating stack."""
     sm = sp.load("triana_pendulum") if which == "triana_pendulum" else three_tanks
     w = 2 * np.pi
     q0, v0 = initial_state(sm, w, 5.0)
