@@ -69,7 +69,8 @@ def _timeconst(args) -> int:
     from .spin import check_rpm
     res = time_constants(sm, args.rpm, args.method, **opts)
     # both methods work about the same relative equilibrium: say so when it is not the neutral pose
-    eq = linearize(sm, check_rpm(args.rpm)).equilibrium
+    lin = next((r.detail for r in res if r.method == "linear"), None) or linearize(sm, check_rpm(args.rpm))
+    eq = lin.equilibrium
     deflection = {j.name: float(d) for j, d in zip(sm.slosh, eq.deflection_deg)} if eq.deflected else {}
     if args.json:
         print(json.dumps({"model": sm.name, "source": sm.source, "rpm": args.rpm,

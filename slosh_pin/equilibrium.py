@@ -161,11 +161,11 @@ def _tolerance(w: float, axes: StackAxes) -> float:
     return EQUILIBRIUM_RTOL * w * w * max(1.0, float(np.linalg.norm(axes.com)))
 
 
-def _torque_balanced(prob: "_Problem", q: np.ndarray, stiffness: float) -> bool:
-    """The joints' torque imbalance r(u) (N m) below what EQUILIBRIUM_RTOL rad of joint angle would make
-    at the effective potential's largest curvature ``stiffness`` (N m/rad): a scale of the bodies
+def _torque_balanced(g: np.ndarray, stiffness: float) -> bool:
+    """The joints' torque imbalance g = r(u) (N m) below what EQUILIBRIUM_RTOL rad of joint angle would
+    make at the effective potential's largest curvature ``stiffness`` (N m/rad): a scale of the bodies
     themselves, not of the stack (a 3e-4 kg pendulum's torques are far below any stack-sized one)."""
-    return float(np.abs(prob.gradient(q)).max()) <= EQUILIBRIUM_RTOL * stiffness
+    return float(np.abs(g).max()) <= EQUILIBRIUM_RTOL * stiffness
 
 
 def acceleration_residual(dyn: Dynamics, q: np.ndarray, v: np.ndarray) -> float:
@@ -273,9 +273,8 @@ def _descend(sm: SloshModel, prob: "_Problem", dyn: Dynamics, w: float, q: np.nd
     """Saddle-free Newton with backtracking on V_w from pose q to the relative equilibrium below it;
     refuse(why) makes the error when there is none (default: :func:`_refuse`)."""
     refuse = refuse or (lambda why: _refuse(sm, prob, why))
-    energy = prob.potential(q)
+    energy, g = prob.potential(q), prob.gradient(q)
     for it in range(1, MAX_ITERATIONS + 1):
-        g = prob.gradient(q)
         lam, vec = np.linalg.eigh(prob.hessian(q))
         big = np.abs(lam).max()
         keep = np.abs(lam) > 1e-10 * big  # drop symmetry directions (e.g. swirl with no spring)
@@ -299,13 +298,13 @@ def _descend(sm: SloshModel, prob: "_Problem", dyn: Dynamics, w: float, q: np.nd
         theta = rotation_vectors(dyn.pivots, q)
         singular = spring_singularity(sm, q)
         if singular:
-            raise refuse(f"the search reached a pose where the spring model does not hold: "
-                                    f"{singular}")
+            raise refuse(f"the search reached a pose where the spring model does not hold: {singular}")
         axes, v = prob.state(q)
         resid = acceleration_residual(dyn, q, v)
+        g = prob.gradient(q)  # (also the next iteration's)
         # balanced when the accelerations vanish, or the pivot torques do (a slosh body of tiny inertia
         # turns a rounding-level torque into a large acceleration: 1e-15 N m / 1e-9 kg m^2)
-        if resid <= _tolerance(w, axes) or _torque_balanced(prob, q, big):
+        if resid <= _tolerance(w, axes) or _torque_balanced(g, big):
             return _polish(prob, dyn, RelativeEquilibrium(w, q, v, axes, theta, resid, it))
         if alpha < 1e-6 and np.linalg.norm(alpha * step) < 1e-14:
             break

@@ -29,11 +29,10 @@ import pinocchio as pin
 import scipy.linalg
 
 from .dynamics import Dynamics
-from .equilibrium import (RelativeEquilibrium, acceleration_residual, check_nutation_exists, escape_saddle,
-                          relative_equilibrium)
+from .equilibrium import RelativeEquilibrium, check_nutation_exists, escape_saddle, relative_equilibrium
 from .errors import SloshModelError
 from .pivot import pivot_jacobians, pivot_torque
-from .spin import StackAxes, cross3, stack_axes, steady_spin_velocity
+from .spin import StackAxes, cross3
 from .urdf import SloshModel
 
 
@@ -116,11 +115,6 @@ def state_matrix(sm: SloshModel, q: np.ndarray, v: np.ndarray, dyn: Dynamics | N
     return a
 
 
-def equilibrium_residual(dyn: Dynamics, q: np.ndarray, v: np.ndarray) -> float:
-    """Max |dv/dt| (1/s^2 or m/s^2) at a supposed steady-spin state: zero at a relative equilibrium."""
-    return acceleration_residual(dyn, q, v)
-
-
 def linearize(sm: SloshModel, w: float, axes: StackAxes | None = None,
               refuse_unstable: bool = True) -> LinearResult:
     """Linearise about steady spin at ``w`` rad/s (see module doc) and pick out the nutation mode.
@@ -137,7 +131,8 @@ def linearize(sm: SloshModel, w: float, axes: StackAxes | None = None,
     dyn = Dynamics(sm)
     eq = relative_equilibrium(sm, w, axes, dyn)
     lin = _linearize_at(sm, eq, dyn)
-    if lin.unstable_modes.size:
+    unstable = lin.unstable_modes
+    if unstable.size:
         try:
             fallen = escape_saddle(sm, w, eq, dyn)
         except SloshModelError:  # it tips, to nowhere the model holds: no time constant
@@ -147,7 +142,8 @@ def linearize(sm: SloshModel, w: float, axes: StackAxes | None = None,
         if fallen:
             # of the equally low poses (mirror images the spin sense tells apart), the worst case
             lin = max((_linearize_at(sm, f, dyn) for f in fallen), key=lambda r: r.nutation_eigenvalue.real)
-    if refuse_unstable and lin.unstable_modes.size:
+            unstable = lin.unstable_modes
+    if refuse_unstable and unstable.size:
         raise _unstable_error(sm, lin)
     return lin
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pinocchio as pin
 
 from .dynamics import Dynamics
 from .equilibrium import relative_equilibrium, spring_cut_crossed, spring_singularity
@@ -25,9 +24,10 @@ from .urdf import SloshModel
 STEP_FACTOR = {"rk4": 0.1, "rk8": 0.4}
 
 
-def default_step(sm: SloshModel, w: float, integrator: str = "rk8") -> float:
-    """Step (s) = STEP_FACTOR / max(|lambda|_max of the linearisation, w)."""
-    lin = linearize(sm, w, refuse_unstable=False)
+def default_step(sm: SloshModel, w: float, integrator: str = "rk8", lin=None) -> float:
+    """Step (s) = STEP_FACTOR / max(|lambda|_max of the linearisation, w); lin: that linearisation, if
+    already made."""
+    lin = lin or linearize(sm, w, refuse_unstable=False)
     return STEP_FACTOR[integrator] / max(lin.fastest_rate, w)
 
 
@@ -208,7 +208,7 @@ def simulate(sm: SloshModel, rpm: float = 60.0, nutation_deg: float = 1.0, durat
                 raise SloshModelError(f"{sm.source}: q0[{i}:{i + 4}]: quaternion norm "
                                       f"{np.linalg.norm(q0[i:i + 4]):.12g}, must be 1")
     try:
-        h = STEP_FACTOR[integrator] / max(lin.fastest_rate, w) if dt is None else float(dt)
+        h = default_step(sm, w, integrator, lin) if dt is None else float(dt)
     except (TypeError, ValueError):
         raise SloshModelError(f"{sm.source}: dt={dt!r}: not a number") from None
     if not (math.isfinite(h) and h > 0):
