@@ -64,7 +64,7 @@ import numpy as np
 
 from .errors import SloshModelError
 from .fit import Fit, fit_time_constant
-from .spin import StackAxes
+from .spin import StackAxes, nutation_angle
 from .units import rpm_to_rad_s
 
 #: MuJoCo's own bound (mjMINVAL) below which a moving body's principal moment is "zero".
@@ -341,7 +341,7 @@ def nutation_and_momentum(m, d, spin_body: np.ndarray) -> tuple[float, np.ndarra
     h = d.subtree_angmom[1].copy()
     p = d.subtree_linvel[1] * m.body_subtreemass[1]
     a = d.xmat[1].reshape(3, 3) @ spin_body
-    return math.atan2(np.linalg.norm(np.cross(a, h)), float(a @ h)), h, p
+    return nutation_angle(h, a), h, p
 
 
 @dataclass
