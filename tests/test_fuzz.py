@@ -15,7 +15,6 @@ import tempfile
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
-import numpy as np
 import pytest
 from hypothesis import HealthCheck, event, given, note, settings
 from hypothesis import strategies as st
@@ -200,20 +199,22 @@ def serialise(tree) -> bytes:
     return b'<?xml version="1.0"?>\n' + ET.tostring(tree, encoding="utf-8")
 
 
+def probe(data: bytes) -> None:
+    """check(data), with the input noted (shown on failure) and the outcome counted (statistics)."""
+    note(data.decode("utf-8", "replace"))
+    event(check(data))
+
+
 @profile(quick=300, deep=30000)
 @given(urdf_tree())
 def test_fuzz_structured(tree):
-    data = serialise(tree)
-    note(data.decode("utf-8", "replace"))
-    event(check(data))
+    probe(serialise(tree))
 
 
 @profile(quick=60, deep=5000)
 @given(plausible())
 def test_fuzz_plausible(tree):
-    data = serialise(tree)
-    note(data.decode("utf-8", "replace"))
-    event(check(data))
+    probe(serialise(tree))
 
 
 @profile(quick=200, deep=20000)
@@ -223,8 +224,7 @@ def test_fuzz_mutated_bytes(tree, edits):
     for pos, blob in edits:
         pos %= max(1, len(data))
         data[pos:pos + len(blob)] = blob
-    note(bytes(data).decode("utf-8", "replace"))
-    event(check(bytes(data)))
+    probe(bytes(data))
 
 
 @profile(quick=100, deep=10000)
