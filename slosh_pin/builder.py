@@ -9,7 +9,7 @@ x, y, z (pivot frames are parallel to the root frame).
 from __future__ import annotations
 
 import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np

@@ -4,7 +4,6 @@ Every slosh_pin number is computed here; the paper's values appear only in the "
 """
 from __future__ import annotations
 
-import math
 import shutil
 import tempfile
 from pathlib import Path
