@@ -205,3 +205,18 @@ def test_tipping_beside_a_very_stiff_mode(tmp_path):
         assert lin.fastest_rate > 1e6 and lin.equilibrium.deflection_deg[0] == pytest.approx(45.27, abs=0.01)
         taus.append(lin.tau_s)
     assert taus[1] == pytest.approx(taus[0], rel=1e-4)
+
+
+def test_readme_tipping_numbers(triana_pendulum):
+    """The README's other tipping numbers: k_c = 27.44 N m/rad at 100 rpm (engine = closed form); the
+    pendulum with no tilt spring swings out to 89.79 deg (a 1-DOF minimisation of V_w by the independent
+    reviewer: 89.788); tipping at k = 5 raises I_spin by 2.8e-4, the spin-rate shift of a conserved H."""
+    w100 = 100 * 2 * math.pi / 60
+    assert critical_stiffness(w100) == pytest.approx(27.44, abs=0.01)
+    curv = potential_curvature(with_k(triana_pendulum, 0.0), w100)
+    assert curv[0] == pytest.approx(-critical_stiffness(w100), rel=1e-6)
+    free = sp.linearize(with_k(triana_pendulum, 0.0), 60).equilibrium
+    assert free.deflection_deg[0] == pytest.approx(89.788, abs=0.005)
+    sm = with_k(triana_pendulum, 5.0)
+    tipped = sp.linearize(sm, 60).equilibrium
+    assert tipped.axes.i_spin / stack_axes(sm).i_spin - 1 == pytest.approx(2.8e-4, abs=0.05e-4)
