@@ -28,7 +28,6 @@ the bundled models' numbers are unchanged.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -36,8 +35,10 @@ import pinocchio as pin
 
 from .dynamics import Dynamics
 from .errors import SloshModelError
-from .pivot import euler_xyz, joint_rotation, pivot_torque, rotation_vectors, spring_energy
+from .pivot import pivot_torque, rotation_vectors, spring_energy
+from .so3 import joint_rotation
 from .spin import StackAxes, initial_state, stack_axes, steady_spin_velocity
+from .springs import SPRING_LAWS
 from .urdf import SloshModel
 
 #: Steady spin is an equilibrium when max |dv/dt| <= EQUILIBRIUM_RTOL w^2 max(1 m, |CM|) (1/s^2, m/s^2).
@@ -93,26 +94,11 @@ def spring_singularity(sm: SloshModel, q: np.ndarray, margin: float = SPRING_MAR
     ``gimbal_margin`` of the Euler law's gimbal lock, default ``margin``), and why that matters; ""
     when none is. Joints without stiffness have no spring to break."""
     for j in sm.slosh:
-        if not max(j.stiffness) > 0:
-            continue
-        rot = joint_rotation(q, j.idx_q)
-        if getattr(j, "spring", "rotation_vector") == "euler_xyz":
-            a, b, c = euler_xyz(rot)
-            if abs(b) > (margin if gimbal_margin is None else gimbal_margin) * math.pi / 2:
-                return (f"slosh joint {j.name!r} is at Euler angle b = {math.degrees(b):.1f} deg, near the "
-                        f"90 deg gimbal lock of its x-y-z Euler-angle pivot spring, where the spring torque "
-                        f"(stiffness {j.stiffness} N m/rad) grows without bound (as 1 / cos b, "
-                        f"{1 / math.cos(b):.3g} here)")
-            if max(abs(a), abs(c)) > margin * math.pi:
-                return (f"slosh joint {j.name!r} is at Euler angles ({math.degrees(a):.1f}, "
-                        f"{math.degrees(c):.1f}) deg about x, z, near the 180 deg wrap of its Euler-angle "
-                        f"pivot spring, where the spring torque (stiffness {j.stiffness} N m/rad) jumps")
-            continue
-        angle = float(np.linalg.norm(pin.log3(rot)))
-        if angle > margin * math.pi:
-            return (f"slosh joint {j.name!r} is turned {math.degrees(angle):.1f} deg from its neutral pose, "
-                    f"near the 180 deg cut of its pivot spring's rotation-vector potential, where the spring "
-                    f"torque (stiffness {j.stiffness} N m/rad) jumps")
+        if max(j.stiffness) > 0:
+            why = SPRING_LAWS[j.spring].singular(joint_rotation(q, j.idx_q), j.name, j.stiffness, margin,
+                                                 gimbal_margin)
+            if why:
+                return why
     return ""
 
 
@@ -120,24 +106,11 @@ def spring_cut_crossed(sm: SloshModel, q_before: np.ndarray, q_after: np.ndarray
     """Which sprung slosh joint, if any, passed through its spring's cut between two poses (its
     rotation vector, or Euler angle a or c, flipped sign near 180 deg); "" when none did."""
     for j in sm.slosh:
-        if not max(j.stiffness) > 0:
-            continue
-        r0, r1 = joint_rotation(q_before, j.idx_q), joint_rotation(q_after, j.idx_q)
-        if getattr(j, "spring", "rotation_vector") == "euler_xyz":
-            e0, e1 = euler_xyz(r0), euler_xyz(r1)
-            flipped = [i for i in (0, 2) if abs(e0[i]) > math.pi / 2 and abs(e1[i]) > math.pi / 2
-                       and e0[i] * e1[i] < 0]
-            if flipped:
-                return (f"slosh joint {j.name!r} passed through the 180 deg wrap of its Euler-angle pivot "
-                        f"spring (angle {'xyz'[flipped[0]]}), where the spring torque (stiffness "
-                        f"{j.stiffness} N m/rad) jumps")
-            continue
-        t0, t1 = pin.log3(r0), pin.log3(r1)
-        if min(np.linalg.norm(t0), np.linalg.norm(t1)) > math.pi / 2 and float(t0 @ t1) < 0:
-            return (f"slosh joint {j.name!r} passed through the 180 deg cut of its pivot spring's "
-                    f"rotation-vector potential (from {math.degrees(np.linalg.norm(t0)):.1f} deg round to "
-                    f"{math.degrees(np.linalg.norm(t1)):.1f} deg), where the spring torque (stiffness "
-                    f"{j.stiffness} N m/rad) jumps")
+        if max(j.stiffness) > 0:
+            why = SPRING_LAWS[j.spring].crossed(joint_rotation(q_before, j.idx_q),
+                                                joint_rotation(q_after, j.idx_q), j.name, j.stiffness)
+            if why:
+                return why
     return ""
 
 

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from .pivot import VECTORISE_FROM, jr_inv_apply, jr_inv_apply3
+from .so3 import VECTORISE_FROM, jr_inv_apply, jr_inv_apply3
 
 
 @dataclass(frozen=True)

@@ -32,7 +32,8 @@ from .dynamics import Dynamics
 from .equilibrium import RelativeEquilibrium, check_nutation_exists, escape_saddle, relative_equilibrium
 from .errors import SloshModelError
 from .pivot import pivot_jacobians, pivot_torque
-from .spin import StackAxes, cross3
+from .so3 import cross3
+from .spin import StackAxes
 from .urdf import SloshModel
 
 

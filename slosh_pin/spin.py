@@ -13,6 +13,7 @@ import numpy as np
 import pinocchio as pin
 
 from .errors import SloshModelError
+from .so3 import cross3
 from .urdf import SloshModel
 
 
@@ -89,12 +90,6 @@ def steady_spin_velocity(sm: SloshModel, axes: StackAxes, w: float,
     v[:3] = cross3(axes.com, omega)
     v[3:6] = omega
     return v
-
-
-def cross3(a: np.ndarray, b: np.ndarray) -> list[float]:
-    """a x b of two 3-vectors in plain floats (np.cross costs ~20 us a call on 3-vectors)."""
-    (a0, a1, a2), (b0, b1, b2) = a.tolist(), b.tolist()
-    return [a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0]
 
 
 def check_rpm(rpm: float, source: str = "") -> float:

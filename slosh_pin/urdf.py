@@ -34,14 +34,11 @@ import numpy as np
 import pinocchio as pin
 
 from .errors import SloshModelError, finite_numbers
+from .springs import DEFAULT_LAW, SPRING_LAWS
 
 SLOSH_MODELS = ("pendulum", "slug")
 SUPPORTED_JOINTS = ("fixed", "floating")
 SLOSH_ATTRIBUTES = ("joint", "model", "stiffness", "damping", "spring")
-#: Pivot spring laws (README, "The URDF convention"): the rotation vector theta = log(R) (default, as
-#: specified), or x-y-z Euler angles with swirl last (the paper's Euler-angle bookkeeping; its tilt
-#: stiffness does not depend on the swirl angle).
-SPRING_LAWS = ("rotation_vector", "euler_xyz")
 
 #: Relative tolerance of the inertia checks: the builder writes 12 significant digits, so a tensor
 #: that is exactly on the boundary (a point mass, a thin rod, a flat plate) may miss it by ~1e-12.
@@ -66,7 +63,7 @@ class SloshJoint:
     idx_v: int
     stiffness: tuple[float, float, float]
     damping: tuple[float, float, float]
-    spring: str = "rotation_vector"
+    spring: str = DEFAULT_LAW
 
 
 @dataclass(frozen=True)
@@ -266,10 +263,10 @@ def _parse_slosh(s, joints: dict, source: str):
     if s.get("damping") is None:
         raise SloshModelError(f"{source}: <slosh joint={jn!r}>: damping is required (N m s/rad)")
     c = _triple(s.get("damping"), source, f"<slosh joint={jn!r}> damping")
-    spring = s.get("spring", "rotation_vector")
-    if spring not in SPRING_LAWS:
+    spring = s.get("spring", DEFAULT_LAW)
+    if spring not in SPRING_LAWS:  # pivot spring laws (README, "The URDF convention"): slosh_pin.springs
         raise SloshModelError(
-            f"{source}: <slosh joint={jn!r}> spring={spring!r}: must be one of {SPRING_LAWS}")
+            f"{source}: <slosh joint={jn!r}> spring={spring!r}: must be one of {tuple(SPRING_LAWS)}")
     return jn, (kind, k, c, spring)
 
 

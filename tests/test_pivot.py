@@ -8,8 +8,8 @@ import slosh_pin as sp
 from slosh_pin import builder
 from slosh_pin.dynamics import Dynamics
 from slosh_pin.integrate import RKMK, LieChart, dexp_inverse_generic, rkmk_step, tableau
-from slosh_pin.pivot import (VECTORISE_FROM, jr_inv_apply, pivot_torque, pivot_torque_reference, pivots_of,
-                             quaternion_logs, rotation_vectors, spring_energy)
+from slosh_pin.pivot import pivot_torque, pivot_torque_reference, pivots_of, rotation_vectors, spring_energy
+from slosh_pin.so3 import VECTORISE_FROM, jr_inv_apply, quaternion_logs
 from slosh_pin.spin import initial_state, nutation_angle
 
 
@@ -103,7 +103,7 @@ def triana_euler(tmp_path_factory):
 def test_euler_spring_is_gradient_of_its_energy(triana_euler):
     sm = triana_euler.with_params(tank_pivot_stiffness=(54.74, 30.0, 7.0), tank_pivot_damping=0.0)
     pv = pivots_of(sm)
-    assert sm.joint("tank_pivot").spring == "euler_xyz" and pv.any_euler
+    assert sm.joint("tank_pivot").spring == "euler_xyz" and not pv.fast
     for q, _ in _random_states(sm, 20, 6):
         tau = pivot_torque(pv, q, np.zeros(sm.model.nv), sm.model.nv)
         for i in range(6, 9):
@@ -168,7 +168,7 @@ def test_lean_acceleration_equals_reference(which, three_tanks, many_tanks):
           "three": three_tanks, "many": many_tanks}[which]
     dyn = Dynamics(sm)
     # the case under test takes the path it is meant to: plain floats in one slice, or vectorised
-    assert (dyn.pivots.n < VECTORISE_FROM and dyn.pivots._packed) == (which != "many")
+    assert (dyn.pivots.n < VECTORISE_FROM and dyn.pivots.packed) == (which != "many")
     ref = _reference_acceleration(sm)
     for q, v in _random_states(sm, 60, 6):
         a, b = dyn.acceleration(q, v), ref(q, v)

@@ -34,7 +34,7 @@ from hypothesis import strategies as st
 import slosh_pin as sp
 from slosh_pin import builder
 from slosh_pin.equilibrium import relative_equilibrium
-from slosh_pin.pivot import euler_xyz, joint_rotation
+from slosh_pin.so3 import euler_xyz, joint_rotation
 from slosh_pin.simulate import default_step
 
 PROFILE = os.environ.get("HYPOTHESIS_PROFILE", "quick")
