@@ -1,6 +1,7 @@
 """``slosh-pin view MODEL``: animate the coning stack in meshcat, live or as one self-contained HTML file.
 
-Registered by :mod:`slosh_pin.cli` (which adds MODEL, --rpm, --set, --nutation-deg, --duration).
+Registered by :mod:`slosh_pin.cli.view` (which adds MODEL, --rpm, --set, --nutation-deg, --duration
+and passes its model loader in, so this package never imports the CLI).
 Bad input raises :class:`slosh_pin.SloshModelError` (exit 2, one line).
 """
 from __future__ import annotations
@@ -138,14 +139,14 @@ def _check_number(name: str, value, low: float, strict: bool = True) -> None:
         raise SloshModelError(f"{name} {value!r}: must be finite and {'>' if strict else '>='} {low:g}")
 
 
-def build(args, vis, progress: bool = False):
-    """Model, history and stage from the arguments, shown in ``vis``; returns (stage, hist, shown)."""
-    from ..cli import model_from_args
+def build(args, vis, load_model, progress: bool = False):
+    """Model (``load_model(args)``), history and stage from the arguments, shown in ``vis``; returns
+    (stage, hist, shown)."""
     from . import animate
     from .scene import Stage
     _check_number("--speed", args.speed, 0.0)
     _check_number("--exaggerate", args.exaggerate, 1.0, strict=False)
-    sm = model_from_args(args)
+    sm = load_model(args)
     if args.history:
         hist = load_history(args.history, args.duration)
         used = [f for f, d in (("--rpm", 60.0), ("--nutation-deg", 1.0)) if getattr(args, f[2:].replace("-", "_")) != d]
@@ -167,8 +168,8 @@ def summary(shown) -> str:
             f"{', stroboscopic' if shown.strobe else ''}{ex}")
 
 
-def run(args) -> int:
-    """Entry point of ``slosh-pin view``."""
+def run(args, load_model) -> int:
+    """Entry point of ``slosh-pin view``; ``load_model(args)`` gives the SloshModel (MODEL with --set)."""
     import meshcat
     from . import animate
     from .page import StaticWindow
@@ -177,7 +178,7 @@ def run(args) -> int:
         out = check_output(args.html, args.force, [args.model, args.history])
         window = StaticWindow()
         vis = meshcat.Visualizer(window=window)
-        _, hist, shown = build(args, vis, progress)
+        _, hist, shown = build(args, vis, load_model, progress)
         window.title, window.legend = shown.title, shown.legend
         window.readout = animate.readout(hist, shown.speed)
         text = vis.static_html()
@@ -200,7 +201,7 @@ def run(args) -> int:
         owner = True
     vis[animate.ROOT].delete()
     vis[animate.HUD].delete()
-    _, hist, shown = build(args, vis, progress)
+    _, hist, shown = build(args, vis, load_model, progress)
     animate.hud(vis, [shown.title] + [ln for ln in shown.legend if ln.startswith("EXAGGERATED")]
                 + [shown.legend[1], shown.legend[2]])
     print(f"{shown.title}; {summary(shown)}")
