@@ -1,5 +1,5 @@
-"""The README tells the truth: its code runs, its numbers are what the engine computes, and its test
-command is the one CI runs."""
+"""The README and the docs/ pages tell the truth: their code runs, their numbers are what the engine
+computes, their links resolve, and the README's test command is the one CI runs."""
 import re
 from pathlib import Path
 
@@ -14,16 +14,30 @@ from slosh_pin.units import rpm_to_rad_s
 
 ROOT = Path(__file__).resolve().parent.parent
 README = (ROOT / "README.md").read_text()
+DOCS = {p.relative_to(ROOT).as_posix(): p.read_text() for p in sorted((ROOT / "docs").glob("*.md"))}
+PAGES = {"README.md": README, **DOCS}
 
 
 def python_blocks():
-    return re.findall(r"```python\n(.*?)```", README, re.S)
+    return [pytest.param(name, i, block, id=f"{name}-{i}") for name, text in PAGES.items()
+            for i, block in enumerate(re.findall(r"```python\n(.*?)```", text, re.S))]
 
 
-@pytest.mark.parametrize("i", range(len(python_blocks())))
-def test_readme_python_blocks_run(i, tmp_path, monkeypatch):
+@pytest.mark.parametrize("name,i,block", python_blocks())
+def test_python_blocks_run(name, i, block, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    exec(compile(python_blocks()[i], f"README.md block {i}", "exec"), {})
+    exec(compile(block, f"{name} block {i}", "exec"), {})
+
+
+def test_docs_exist_and_links_resolve():
+    """The README is short and points at docs/ pages that exist; every relative link resolves."""
+    assert len(README.encode()) <= 12_000
+    assert len(DOCS) >= 3
+    for name, text in PAGES.items():
+        base = (ROOT / name).parent
+        for target in re.findall(r"\]\(([^)#\s]+\.md)(?:#[^)]*)?\)", text):
+            if "://" not in target:
+                assert (base / target).is_file(), f"{name}: link to {target}"
 
 
 def test_readme_test_command_is_what_ci_runs():
@@ -53,7 +67,7 @@ def test_readme_paper_table(bundled_time_constants):
 
 
 def test_readme_sensitivity_table(tmp_path):
-    table = README.split("### Sensitivity")[1].split("\n\n`slosh_pin.builder")[0]
+    table = DOCS["docs/validation.md"].split("## Sensitivity")[1].split("\n\n`slosh_pin.builder")[0]
     rows = [r for r in table.splitlines() if r.startswith("| ") and not r.startswith("| variant")]
     share = builder.TRIANA_IO / builder.TRIANA_PROPELLANT * builder.TRIANA_M2
     variants = [{}, {"pendulum_transverse": share}, {"pendulum_transverse": share / 2},
