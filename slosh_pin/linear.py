@@ -26,7 +26,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
-import scipy.linalg
 
 from .dynamics import Dynamics
 from .equilibrium import RelativeEquilibrium, check_nutation_exists, escape_saddle, relative_equilibrium
@@ -166,6 +165,17 @@ def _unstable_error(sm: SloshModel, lin: LinearResult) -> SloshModelError:
         f"equilibrium, so there is no nutation time constant (stiffen that pivot or spin slower)")
 
 
+def condition_numbers(vec: np.ndarray) -> np.ndarray:
+    """Each eigenvalue's condition number kappa_k = 1 / |y_k^H x_k| (unit left and right eigenvectors),
+    from the unit right eigenvectors (columns of ``vec``): the left ones are the rows of vec^-1, scaled,
+    so kappa_k = |row k of vec^-1| |x_k|; inf for all when vec is singular (a defective matrix)."""
+    try:
+        inv = np.linalg.inv(vec)
+    except np.linalg.LinAlgError:
+        return np.full(vec.shape[1], np.inf)
+    return np.linalg.norm(inv, axis=1) * np.linalg.norm(vec, axis=0)
+
+
 def _linearize_at(sm: SloshModel, eq: RelativeEquilibrium, dyn: Dynamics) -> LinearResult:
     """Linearise about the relative equilibrium ``eq`` and pick out the nutation mode."""
     w, axes, q, v = eq.w, eq.axes, eq.q, eq.v
@@ -178,10 +188,9 @@ def _linearize_at(sm: SloshModel, eq: RelativeEquilibrium, dyn: Dynamics) -> Lin
         raise SloshModelError(
             f"{sm.source}: the linearisation at {w:.6g} rad/s is not finite (mass properties, stiffness "
             "or damping out of any physical range overflow the dynamics)")
-    lam, left, vec = scipy.linalg.eig(a, left=True, right=True)  # same LAPACK geev as numpy, plus y_k
-    with np.errstate(divide="ignore", over="ignore"):  # a defective mode: kappa = inf, never "growing"
-        kappa = 1.0 / np.abs(np.einsum("ij,ij->j", np.conj(left), vec))
-        eig_error = EIG_SAFETY * np.finfo(float).eps * np.linalg.norm(a) * kappa
+    lam, vec = np.linalg.eig(a)  # LAPACK geev (numpy's: importing scipy.linalg costs ~0.4 s of start-up)
+    with np.errstate(over="ignore", invalid="ignore"):  # a defective mode: kappa = inf, never "growing"
+        eig_error = EIG_SAFETY * np.finfo(float).eps * np.linalg.norm(a) * condition_numbers(vec)
 
     # Rigid transverse rotations about the CM, as generalised velocities (joints at rest).
     nv = model.nv

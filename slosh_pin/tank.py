@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import math
 
-from scipy.optimize import brentq
 
 
 def slug_inertia(mass: float, radius: float) -> float:
@@ -29,5 +28,6 @@ def fill_fraction(mass: float, density: float, radius: float) -> float:
     full = 4.0 / 3.0 * math.pi * radius**3
     if not 0 < volume <= full:
         raise ValueError(f"{mass} kg at {density} kg/m^3 does not fit a tank of radius {radius} m")
+    from scipy.optimize import brentq  # scipy.optimize costs ~0.3 s of start-up: only a fill computation pays
     h = brentq(lambda h: segment_volume(radius, h) - volume, 0.0, 2.0 * radius, xtol=1e-14)
     return h / (2.0 * radius)

@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import sys
 
-from .. import paper
 from .common import UNITS
 
 
@@ -17,6 +16,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
+    from .. import paper  # the paper's machinery (scipy.integrate, the figures): only this command pays
     res = paper.run(args.out, progress=sys.stderr.isatty(), workers=args.workers)
     for name, p, ours in paper.table_rows(res):
         print(f"{name:48s} paper {p:>10.6g}   slosh_pin {ours:>10.6g}   {100 * (ours - p) / p:+.2f}%")
