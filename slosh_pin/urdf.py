@@ -26,6 +26,7 @@ the element and the value, never with a traceback from inside Pinocchio. The mas
 from __future__ import annotations
 
 import math
+import os
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,6 +34,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from .budget import check_model
 from .errors import SloshModelError, finite_numbers
 from .springs import DEFAULT_LAW, SPRING_LAWS
 
@@ -46,6 +48,10 @@ INERTIA_RTOL = 1e-9
 #: A moving body whose smallest moment about its joint is below this fraction of its largest has, in
 #: double precision, no inertia in that direction: the mass matrix would be numerically singular.
 SINGULAR_RTOL = 1e-12
+#: Largest URDF file read (bytes): the bundled ones are 1-4 kB, a stack of 1000 slosh bodies ~0.5 MB.
+MAX_URDF_BYTES = 8 * 2 ** 20
+#: Longest attribute value (characters): names, numbers and mesh paths are far shorter.
+MAX_ATTRIBUTE_CHARS = 4096
 
 
 @dataclass(frozen=True)
@@ -128,7 +134,9 @@ class SloshModel:
 def _triple(value, source: str, where: str) -> tuple[float, float, float]:
     """One number or three -> three finite non-negative floats, else a SloshModelError."""
     if isinstance(value, str):
-        parts = value.replace(",", " ").split()
+        parts = value.replace(",", " ").split(" ")
+        parts = [w for w in parts if w]
+        finite_numbers(parts, len(parts), f"{source}: {where}={value!r}")
     elif np.ndim(value) == 0:
         parts = [value]
     else:
@@ -153,7 +161,7 @@ def _floats(text, n: int, source: str, where: str, default=None) -> np.ndarray:
         if default is None:
             raise SloshModelError(f"{source}: {where}: missing")
         return np.array(default, dtype=float)
-    return finite_numbers(text.split(), n, f"{source}: {where}={text!r}")
+    return finite_numbers(text, n, f"{source}: {where}={text!r}")
 
 
 def _origin(elem, source: str, where: str) -> pin.SE3:
@@ -218,7 +226,35 @@ def _inertia(link, source: str, lumped: bool) -> pin.Inertia | None:
     return pin.Inertia(mass, placement.translation, rot @ inertia @ rot.T)
 
 
+def _read_bytes(p: Path, source: str) -> bytes:
+    """The file's bytes, refused above MAX_URDF_BYTES before reading (never more is read)."""
+    try:
+        with open(p, "rb") as f:
+            size = os.fstat(f.fileno()).st_size
+            if size > MAX_URDF_BYTES:
+                raise SloshModelError(f"{source}: {size} bytes, larger than the {MAX_URDF_BYTES} a "
+                                      "URDF may have (slosh_pin.urdf.MAX_URDF_BYTES)")
+            data = f.read(MAX_URDF_BYTES + 1)
+    except OSError as e:
+        raise SloshModelError(f"{source}: cannot read ({e.strerror or e})") from None
+    if len(data) > MAX_URDF_BYTES:
+        raise SloshModelError(f"{source}: larger than the {MAX_URDF_BYTES} bytes a URDF may have")
+    return data
+
+
+def _check_lengths(root: ET.Element, source: str) -> None:
+    """Every attribute value at most MAX_ATTRIBUTE_CHARS long (names, numbers, paths are short)."""
+    for el in root.iter():
+        for key, value in el.attrib.items():
+            if len(value) > MAX_ATTRIBUTE_CHARS:
+                raise SloshModelError(f"{source}: <{el.tag} {key}=...>: value of {len(value)} characters, "
+                                      f"longer than the {MAX_ATTRIBUTE_CHARS} allowed")
+
+
 def _read_root(path: str | Path) -> tuple[ET.Element, str]:
+    """The parsed <robot> element. The file is read whole and parsed in one call: expat, fed in
+    pieces as ``ET.parse`` does, rescans a long token at every piece (quadratic: a 16 MB attribute took
+    2.6 s, 200 MB ran past 120 s); in one call it is linear (16 MB: 0.12 s)."""
     source = str(path)
     p = Path(path)
     try:
@@ -227,16 +263,16 @@ def _read_root(path: str | Path) -> tuple[ET.Element, str]:
         is_file = False
     if not is_file:
         raise SloshModelError(f"{source}: no such file")
+    data = _read_bytes(p, source)
     try:
-        root = ET.parse(p).getroot()
+        root = ET.fromstring(data)
     except ET.ParseError as e:
         raise SloshModelError(f"{source}: not valid XML ({e})") from None
-    except OSError as e:
-        raise SloshModelError(f"{source}: cannot read ({e.strerror or e})") from None
     except (ValueError, LookupError, UnicodeError, RecursionError) as e:  # bad encoding declarations
         raise SloshModelError(f"{source}: not valid XML ({type(e).__name__}: {e})") from None
     if root.tag != "robot":
         raise SloshModelError(f"{source}: not URDF: root element is <{root.tag}>, expected <robot>")
+    _check_lengths(root, source)
     return root, source
 
 
@@ -327,6 +363,7 @@ def load_urdf(path: str | Path, name: str | None = None) -> SloshModel:
         if jn in slosh_specs:
             raise SloshModelError(f"{source}: <slosh joint={jn!r}> given twice")
         slosh_specs[jn] = spec
+    check_model(len(slosh_specs), source)  # before Pinocchio allocates anything
     for jn, j in joints.items():
         if j.get("type") == "floating" and jn not in slosh_specs:
             raise SloshModelError(

@@ -3,13 +3,22 @@ with one line naming what and why; no traceback; nothing written outside what th
 nothing left running. Probes that could blow memory run in a subprocess under a 4 GB address-space
 limit."""
 import errno
+import io
 import os
+import resource
 import stat
 import subprocess
+import sys
+import time
+import zipfile
+from pathlib import Path
 
+import numpy as np
 import pytest
 
-from slosh_pin import SloshModelError, files
+import slosh_pin as sp
+import slosh_pin.bundled
+from slosh_pin import SloshModelError, budget, files
 
 
 def _leftovers(folder):
@@ -150,3 +159,222 @@ def test_read_only_fs_is_one_line(tiny_fs):
     subprocess.run(["mount", "-o", "remount,ro", str(tiny_fs)], check=True)
     with pytest.raises(SloshModelError, match="read-only|Read-only"):
         files.write_text(tiny_fs / "v.html", "x", label="--html")
+
+
+# --- running the command line as a hostile user would ----------------------------------------------
+
+AS_LIMIT = 4 * 2 ** 30
+_MAIN = "import sys; from slosh_pin.cli import main; sys.exit(main(sys.argv[1:]))"
+
+
+def _limit_as():
+    resource.setrlimit(resource.RLIMIT_AS, (AS_LIMIT, AS_LIMIT))
+
+
+def cli(*args, cwd=None, env=None, timeout=120, limit=True):
+    """slosh-pin in a subprocess (under a 4 GB address-space limit unless limit=False)."""
+    return subprocess.run([sys.executable, "-c", _MAIN, *map(str, args)], capture_output=True, text=True,
+                          cwd=cwd, timeout=timeout, env={**os.environ, **(env or {})},
+                          preexec_fn=_limit_as if limit else None)
+
+
+def one_line_error(r, *expect):
+    """Exit 2, one line on stderr naming what and why, no traceback."""
+    assert r.returncode == 2, (r.returncode, r.stdout, r.stderr[-2000:])
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr[-2000:]
+    for part in expect:
+        assert part in lines[0], (part, lines[0])
+    return lines[0]
+
+
+def stack(n: int, mass="1") -> str:
+    """A core with ``n`` small pendulums (an extreme but valid stack)."""
+    parts = ['<robot name="many"><link name="core"><inertial><mass value="3000"/>'
+             '<inertia ixx="1800" iyy="1800" izz="600"/></inertial></link>']
+    for i in range(n):
+        parts.append(f'<link name="b{i}"><inertial><origin xyz="0 0 -0.1"/><mass value="{mass}"/>'
+                     '<inertia ixx="0.001" iyy="0.001" izz="0.001"/></inertial></link>'
+                     f'<joint name="j{i}" type="floating"><parent link="core"/><child link="b{i}"/>'
+                     f'<origin xyz="0 0 {0.5 + 0.001 * i:.4f}"/></joint>'
+                     f'<slosh joint="j{i}" model="pendulum" stiffness="50" damping="1"/>')
+    return "".join(parts) + "</robot>"
+
+
+# --- finding 3: memory estimated from nv before Pinocchio allocates ------------------------------
+
+def test_memory_estimate_matches_pinocchio():
+    """The estimate bounds what Pinocchio's Data really takes (RSS of createData), within 2x."""
+    code = ("import os, pinocchio as pin, slosh_pin as sp\n"
+            "def rss(): return int(open('/proc/self/statm').read().split()[1]) * os.sysconf('SC_PAGE_SIZE')\n"
+            "m = pin.Model(); r = m.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), 'r')\n"
+            "for i in range(40): m.addJoint(r, pin.JointModelSpherical(), pin.SE3.Identity(), f'j{i}')\n"
+            "a = rss(); d = m.createData(); print(m.nv, rss() - a)\n")
+    nv, used = map(int, subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                                       check=True).stdout.split())
+    per_data = budget.model_bytes(nv) / budget.DATA_COPIES
+    assert nv == 126 and 0.8 * per_data < used <= per_data
+
+
+def test_huge_stack_refused_before_allocating(tmp_path):
+    """300 slosh bodies (54 GB of Pinocchio data) are refused at load, under a 4 GB address space,
+    with the estimate; the limit can be lowered by the environment."""
+    big = tmp_path / "many.urdf"
+    big.write_text(stack(300))
+    one_line_error(cli("timeconst", big), "300 slosh bodies", "nv = 906", "needs about 53.5 GB",
+                   "memory limit")
+    small = tmp_path / "few.urdf"
+    small.write_text(stack(20))
+    with pytest.raises(SloshModelError, match=r"20 slosh bodies .* above the memory limit 1e\+03 B|memory limit 1"):
+        os.environ[budget.ENV] = "1K"
+        try:
+            sp.load(small)
+        finally:
+            del os.environ[budget.ENV]
+    with pytest.raises(SloshModelError, match=budget.ENV):
+        os.environ[budget.ENV] = "lots"
+        try:
+            budget.memory_limit()
+        finally:
+            del os.environ[budget.ENV]
+
+
+# --- finding 5: parse time bounded -----------------------------------------------------------------
+
+def test_huge_attribute_refused_quickly(tmp_path):
+    """A 7 MB attribute is refused after one linear parse (expat fed in pieces is quadratic here)."""
+    p = tmp_path / "long.urdf"
+    p.write_text(f'<robot name="{"a" * (7 * 2 ** 20)}"><link name="core"/></robot>')
+    t0 = time.perf_counter()
+    with pytest.raises(SloshModelError, match=r"<robot name=...>: value of 7340032 characters"):
+        sp.load(p)
+    assert time.perf_counter() - t0 < 5  # a generous bound on a probe that took 2.6 s per 16 MB before
+
+
+def test_huge_file_refused_unread(tmp_path):
+    p = tmp_path / "sparse.urdf"
+    with open(p, "wb") as f:
+        f.truncate(200 * 2 ** 20)  # 200 MB, sparse: refused from its size, never read
+    with pytest.raises(SloshModelError, match=r"209715200 bytes, larger than the 8388608"):
+        sp.load(p)
+
+
+# --- finding 9: one number syntax, the one Pinocchio's parser reads too ----------------------------
+
+def _pinocchio_mass(path):
+    import pinocchio as pin
+    return pin.buildModelFromUrdf(str(path), pin.JointModelFreeFlyer()).inertias[1].mass
+
+
+@pytest.mark.parametrize("text", ["145", "1.45e2", "+145", "145.", "0145", "&#49;45", "14.5E+1"])
+def test_numbers_both_parsers_read_agree(tmp_path, text):
+    p = tmp_path / "m.urdf"
+    p.write_text(stack(1).replace('<mass value="3000"/>', f'<mass value="{text}"/>'))
+    assert sp.load(p).model.inertias[1].mass == _pinocchio_mass(p) == 145.0
+
+
+@pytest.mark.parametrize("text", ["١٤٥", "1_45", "0x91", "&#1633;&#1636;&#1637;", "145 ", "１４５", "1e400"])
+def test_numbers_pinocchio_rejects_are_refused(tmp_path, text):
+    p = tmp_path / "m.urdf"
+    p.write_text(stack(1).replace('<mass value="3000"/>', f'<mass value="{text}"/>'))
+    with pytest.raises(SloshModelError, match=r"link 'core' <inertial> mass=.*(not a number|not finite)"):
+        sp.load(p)
+    assert _pinocchio_mass(p) != 145.0  # Pinocchio's parser drops it (logs an error, mass 0)
+
+
+def test_slosh_parameters_use_the_same_syntax(tmp_path):
+    p = tmp_path / "m.urdf"
+    p.write_text(stack(1).replace('damping="1"', 'damping="1_0"'))
+    with pytest.raises(SloshModelError, match=r"damping='1_0': not a number"):
+        sp.load(p)
+    with pytest.raises(SloshModelError, match="not a number"):
+        sp.load("triana_pendulum").with_params(tank_pivot_damping="٤")
+
+
+@pytest.mark.parametrize("where", ["mass", "box"])
+def test_overflowing_numbers_are_one_line(tmp_path, where):
+    """1e308 in a mass or a <box size> (the viewer's geometry): a SloshModelError, no LinAlgError."""
+    src = (Path(sp.bundled.__file__).parent / "triana_pendulum.urdf").read_text()
+    bad = (src.replace('<mass value="49.44"/>', '<mass value="1e308"/>') if where == "mass"
+           else src.replace('box size="0.8 0.04 0.6"', 'box size="1e308 0.04 0.6"'))
+    p = tmp_path / "m.urdf"
+    p.write_text(bad)
+    r = cli("view", p, "--html", tmp_path / "v.html", "--duration", "5")
+    one_line_error(r, str(p))
+    assert not (tmp_path / "v.html").exists()
+
+
+# --- finding 8: crafted history files are checked from their headers before loading ----------------
+
+def _history(n=10, nj=1, **override):
+    rng = np.random.default_rng(0)
+    kw = dict(t=np.linspace(0, 1, n), nutation=rng.random(n), spin_rate=rng.random(n), energy=rng.random(n),
+              momentum=rng.random((n, 3)), linear_momentum=rng.random((n, 3)),
+              joint_angles=rng.random((n, nj, 3)), joint_rates=rng.random((n, nj, 3)),
+              q=rng.random((n, 7 + 4 * nj)), v=rng.random((n, 6 + 3 * nj)), spin_axis=np.array([0, 0, 1.0]),
+              joint_names=tuple(f"j{i}" for i in range(nj)), model="m", source="m.urdf", w=6.28, dt=0.01,
+              integrator="rkmk4")
+    kw.update(override)
+    return sp.History(**kw)
+
+
+def _npz_with(path, hist, name, member: bytes, compress=zipfile.ZIP_DEFLATED):
+    """``hist`` saved, then member ``name`` replaced by the raw bytes ``member``."""
+    hist.save(path)
+    with zipfile.ZipFile(path) as z:
+        others = {i.filename: z.read(i) for i in z.infolist() if i.filename != f"{name}.npy"}
+    with zipfile.ZipFile(path, "w", compress) as z:
+        for fn, data in others.items():
+            z.writestr(fn, data)
+        z.writestr(f"{name}.npy", member)
+
+
+def _npy_header(shape, dtype="<f8") -> bytes:
+    buf = io.BytesIO()
+    np.lib.format.write_array_header_1_0(buf, {"descr": dtype, "fortran_order": False, "shape": shape})
+    return buf.getvalue()
+
+
+def test_history_round_trip_and_checks(tmp_path):
+    h = _history()
+    h.save(tmp_path / "h")  # numpy's rule: .npz appended
+    back = sp.History.load(tmp_path / "h.npz")
+    assert np.array_equal(back.q, h.q) and back.joint_names == h.joint_names and back.w == h.w
+
+
+HISTORY_ATTACKS = {
+    "header claims 7 PiB": lambda p: _npz_with(p, _history(), "q", _npy_header((10, 7 * 2 ** 50 // 80))),
+    "array-valued w": lambda p: _history(w=np.array([1.0, 2.0])).save(p),
+    "object dtype": lambda p: _npz_with(p, _history(), "t", _npy_header((10,), "|O")),
+    "shapes disagree": lambda p: _history(nutation=np.zeros(11)).save(p),
+    "missing field": lambda p: np.savez(p, t=np.zeros(3)),
+    "not a zip": lambda p: p.write_bytes(b"\x93NUMPY" + b"\0" * 200),
+}
+
+
+@pytest.mark.parametrize("attack", list(HISTORY_ATTACKS))
+def test_crafted_history_refused_from_headers(tmp_path, attack):
+    p = tmp_path / "h.npz"
+    HISTORY_ATTACKS[attack](p)
+    r = cli("view", "triana_pendulum", "--history", p, "--html", tmp_path / "v.html")
+    one_line_error(r, str(p))
+    assert not (tmp_path / "v.html").exists()
+
+
+def test_zip_bomb_history_refused_unread(tmp_path):
+    """300 MB of zeros compressed 1000x into 0.3 MB: refused from the zip directory, under 4 GB."""
+    p = tmp_path / "bomb.npz"
+    n, k = 10, 300 * 2 ** 20 // 80
+    _history(n=n).save(p)
+    with zipfile.ZipFile(p) as z:
+        others = {i.filename: z.read(i) for i in z.infolist() if i.filename != "q.npy"}
+    with zipfile.ZipFile(p, "w", zipfile.ZIP_DEFLATED) as z:
+        for fn, data in others.items():
+            z.writestr(fn, data)
+        with z.open("q.npy", "w", force_zip64=True) as f:
+            f.write(_npy_header((n, k)))
+            for _ in range(n * k * 8 // 2 ** 20):
+                f.write(bytes(2 ** 20))
+    assert p.stat().st_size < 2 ** 20
+    one_line_error(cli("view", "triana_pendulum", "--history", p, "--html", tmp_path / "v.html"),
+                   "compressed", "not sampled data")
