@@ -27,6 +27,7 @@ import pinocchio as pin
 from ..errors import SloshModelError
 from ..history import History
 from ..urdf import SloshModel
+from .meshes import check_geometry
 
 #: Colours (rgba) of the default visuals and overlays.
 CORE_RGBA = (0.62, 0.64, 0.70, 1.0)
@@ -37,6 +38,9 @@ MARKER_RGBA = (0.08, 0.08, 0.10, 1.0)
 
 #: Opacity of the core's visuals (None: as in the URDF): the slosh bodies inside must stay visible.
 CORE_OPACITY = 0.45
+
+#: Largest distance from the CM (m) of anything drawn: beyond it a size has overflowed or is a typo.
+MAX_DRAWN_M = 1e4
 
 #: Largest displayed nutation angle an exaggeration may produce (deg): beyond it the picture is no
 #: longer a magnified small angle.
@@ -60,6 +64,12 @@ def _shape_extent(geom) -> tuple[float, float]:
         return r, r
     except Exception:  # noqa: BLE001 - an exotic shape only loses its say in the stack's size
         return 0.0, 0.0
+
+
+def _check_drawn(sm: SloshModel, name: str, reach: float) -> None:
+    if not reach <= MAX_DRAWN_M:  # also NaN: an overflowing <box size>, origin or mesh
+        raise SloshModelError(f"{sm.source}: <visual> {name!r} reaches {reach:.3g} m from the CM, beyond "
+                              f"the {MAX_DRAWN_M:g} m the viewer draws (a size or origin too large?)")
 
 
 def _principal(inertia: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
@@ -91,7 +101,7 @@ def _cylinder_between(name, joint, frame, a, b, radius, rgba) -> pin.GeometryObj
     return _geometry_object(name, joint, frame, placement, coal.Cylinder(radius, length), rgba)
 
 
-def visual_model(sm: SloshModel) -> pin.GeometryModel:
+def visual_model(sm: SloshModel, mesh_dirs=()) -> pin.GeometryModel:
     """The URDF's ``<visual>`` geometry (Pinocchio's loader), defaults for links without any, plus
     display aids: each pendulum's arm (pivot to CM) and a body-fixed radial marker on the core (the
     stack is axisymmetric, so without it the spin is invisible).
@@ -100,6 +110,9 @@ def visual_model(sm: SloshModel) -> pin.GeometryModel:
     principal moments (I_axial = m r^2/2, I_transverse = m (3 r^2 + h^2)/12), a fixed part as the sphere
     of its mass and mean moment (I = 2/5 m r^2), a slug as its sphere, a pendulum as a bob at its CM
     inside a translucent tank centred on the pivot.
+
+    Mesh files and their textures come only from the URDF's folder tree or ``mesh_dirs``
+    (:func:`slosh_pin.viz.meshes.check_geometry`).
     """
     import coal
     model = sm.model
@@ -108,6 +121,7 @@ def visual_model(sm: SloshModel) -> pin.GeometryModel:
                                      package_dirs=[str(_parent_dir(sm.source))])
     except (RuntimeError, ValueError) as e:
         raise SloshModelError(f"{sm.source}: cannot load the <visual> geometry ({e})") from None
+    check_geometry(geom, sm.source, mesh_dirs)
     have = {model.frames[o.parentFrame].name for o in geom.geometryObjects}
     slosh_by_joint = {j.joint_id: j for j in sm.slosh}
     for link in sm.link_names:
@@ -232,16 +246,18 @@ def stack_extent(sm: SloshModel, geom: pin.GeometryModel) -> tuple[float, float,
     for k, obj in enumerate(geom.geometryObjects):
         if obj.name == "spin_marker":
             continue
-        rad, half = _shape_extent(obj.geometry)
         m = gdata.oMg[k]
         c = m.translation - com
+        with np.errstate(over="ignore", invalid="ignore"):  # an overflow is refused just below
+            rad, half = _shape_extent(obj.geometry)
+            _check_drawn(sm, obj.name, float(np.linalg.norm(c)) + max(rad, half))
         ax = float(c @ spin)
         perp = float(np.linalg.norm(c - ax * spin))
         local_axis = m.rotation.T @ spin  # extent along the spin axis of a shape aligned with local z
         along = half * abs(local_axis[2]) + rad * math.sqrt(max(0.0, 1 - local_axis[2] ** 2))
         radius = max(radius, perp + rad)
         lo, hi = min(lo, ax - along), max(hi, ax + along)
-    if not math.isfinite(lo):  # no visuals at all
+    if lo == math.inf:  # no visuals at all
         r = math.sqrt(axes.i_spin / axes.mass)
         radius, lo, hi = r, -r, r
     return radius, lo + float(com @ spin), hi + float(com @ spin)
@@ -296,13 +312,13 @@ class Stage:
     """A model with its visuals, able to turn History states into display :class:`Frame` s."""
 
     def __init__(self, sm: SloshModel, geom: pin.GeometryModel | None = None, exaggerate: float = 1.0,
-                 core_opacity: float | None = CORE_OPACITY):
+                 core_opacity: float | None = CORE_OPACITY, mesh_dirs=()):
         if not (isinstance(exaggerate, (int, float)) and math.isfinite(exaggerate) and exaggerate >= 1):
             raise SloshModelError(f"--exaggerate {exaggerate!r}: must be a finite number >= 1")
         self.sm = sm
         self.model = sm.model
         self.data = sm.model.createData()
-        self.geom = visual_model(sm) if geom is None else geom
+        self.geom = visual_model(sm, mesh_dirs) if geom is None else geom
         if core_opacity is not None:  # see through the core to the tank, the slosh bodies and the CM
             for obj in self.geom.geometryObjects:
                 if obj.parentJoint == 1 and obj.name != "spin_marker":
