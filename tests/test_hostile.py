@@ -378,3 +378,106 @@ def test_zip_bomb_history_refused_unread(tmp_path):
     assert p.stat().st_size < 2 ** 20
     one_line_error(cli("view", "triana_pendulum", "--history", p, "--html", tmp_path / "v.html"),
                    "compressed", "not sampled data")
+
+
+# --- findings 2, 6, 7, 10 in view: what a page carries, how long it runs, where it is written ------
+
+TRIANA = Path(sp.bundled.__file__).parent / "triana_pendulum.urdf"
+PNG = b"\x89PNG\r\n\x1a\n" + bytes(64)
+DAE = """<?xml version="1.0" encoding="utf-8"?>
+<COLLADA xmlns="http://www.collada.org/2005/11/COLLADASchema" version="1.4.1">
+<asset><unit name="meter" meter="1"/><up_axis>Z_UP</up_axis></asset>
+<library_images><image id="tex"><init_from>TEXTURE</init_from></image></library_images>
+<library_geometries><geometry id="g"><mesh>
+<source id="p"><float_array id="pa" count="9">0 0 0 1 0 0 0 1 0</float_array><technique_common>
+<accessor source="#pa" count="3" stride="3"><param name="X" type="float"/><param name="Y" type="float"/>
+<param name="Z" type="float"/></accessor></technique_common></source>
+<vertices id="v"><input semantic="POSITION" source="#p"/></vertices>
+<triangles count="1"><input semantic="VERTEX" source="#v" offset="0"/><p>0 1 2</p></triangles>
+</mesh></geometry></library_geometries>
+<library_visual_scenes><visual_scene id="s"><node id="n"><instance_geometry url="#g"/></node>
+</visual_scene></library_visual_scenes><scene><instance_visual_scene url="#s"/></scene></COLLADA>"""
+
+
+def _with_mesh(folder: Path, mesh: str) -> Path:
+    """The Triana model in ``folder`` with its solar panel drawn by ``mesh``."""
+    folder.mkdir(parents=True, exist_ok=True)
+    p = folder / "m.urdf"
+    p.write_text(TRIANA.read_text().replace('<geometry><box size="0.8 0.04 0.6"/></geometry>',
+                                            f'<geometry><mesh filename="{mesh}"/></geometry>'))
+    return p
+
+
+def _page_bytes(page: Path) -> bytes:
+    """Every command a page replays, decoded (the page stores them as base64 msgpack)."""
+    import base64
+    import json
+    import re
+    cmds = json.loads(re.search(r"var cmds = (\[.*?\]);", page.read_text()).group(1))
+    return b"".join(base64.b64decode(c) for c in cmds)
+
+
+def test_page_embeds_only_files_from_the_model_folder(tmp_path):
+    import base64
+    secret = tmp_path / "elsewhere" / "secret.obj"
+    secret.parent.mkdir()
+    secret.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n# SECRET-TOKEN\n")
+    page = tmp_path / "v.html"
+    urdf = _with_mesh(tmp_path / "model", str(secret))
+    one_line_error(cli("view", urdf, "--html", page, "--duration", "2"), str(secret), "outside the model's folder")
+    (tmp_path / "model" / "link.obj").symlink_to(secret)  # a link inside the folder is resolved first
+    one_line_error(cli("view", _with_mesh(tmp_path / "model", "link.obj"), "--html", page, "--duration", "2"),
+                   "outside")
+    assert not page.exists()
+    r = cli("view", urdf, "--html", page, "--duration", "2", "--mesh-dir", secret.parent)
+    assert r.returncode == 0, r.stderr
+    assert b"SECRET-TOKEN" in _page_bytes(page)  # named by the user: embedded as before
+    dae = tmp_path / "model" / "panel.dae"
+    (tmp_path / "model" / "skin.png").write_bytes(PNG)
+    dae.write_text(DAE.replace("TEXTURE", "skin.png"))
+    r = cli("view", _with_mesh(tmp_path / "model", "panel.dae"), "--html", page, "--duration", "2", "--force")
+    assert r.returncode == 0, r.stderr
+    assert base64.b64encode(PNG) in _page_bytes(page)
+
+
+@pytest.mark.parametrize("texture", ["/etc/passwd", "../elsewhere/notes.png", "fake.png"])
+def test_collada_textures_outside_or_not_images_refused(tmp_path, texture):
+    (tmp_path / "elsewhere").mkdir()
+    (tmp_path / "elsewhere" / "notes.png").write_bytes(PNG)
+    (tmp_path / "model").mkdir()
+    (tmp_path / "model" / "fake.png").write_text("root:x:0:0:root:/root:/bin/bash\n")
+    (tmp_path / "model" / "panel.dae").write_text(DAE.replace("TEXTURE", texture))
+    page = tmp_path / "v.html"
+    r = cli("view", _with_mesh(tmp_path / "model", "panel.dae"), "--html", page, "--duration", "2")
+    one_line_error(r, texture, "not an image" if texture == "fake.png" else "outside")
+    assert not page.exists()
+
+
+def test_view_duration_bounded(tmp_path):
+    r = cli("view", "triana_pendulum", "--html", tmp_path / "v.html", "--duration", "1e6", timeout=30)
+    one_line_error(r, "--duration 1e+06 s", "4e+07 integrator steps", "about 5.56 h")
+
+
+@pytest.mark.parametrize("kind", ["fifo", "device", "symlink"])
+def test_view_never_replaces_special_files(tmp_path, kind):
+    """--html at a FIFO returns at once (it used to block reading it); --force replaces only a regular
+    file, never a FIFO, a device or a symlink's target."""
+    victim = tmp_path / "victim"
+    victim.write_text("precious")
+    target = {"fifo": tmp_path / "f.html", "device": Path("/dev/null"), "symlink": tmp_path / "l.html"}[kind]
+    if kind == "fifo":
+        os.mkfifo(target)
+    elif kind == "symlink":
+        target.symlink_to(victim)
+    for force in ((), ("--force",)):
+        r = cli("view", "triana_pendulum", "--html", target, "--duration", "2", *force, timeout=60)
+        one_line_error(r, str(target), "refusing")
+    assert victim.read_text() == "precious"
+    assert kind != "fifo" or stat.S_ISFIFO(os.lstat(target).st_mode)
+    assert kind != "device" or stat.S_ISCHR(os.lstat(target).st_mode)
+
+
+def test_view_on_a_full_disk_leaves_nothing(tiny_fs):
+    r = cli("view", "triana_pendulum", "--html", tiny_fs / "v.html", "--duration", "5")
+    one_line_error(r, "--html", "No space left on device")
+    assert list(tiny_fs.iterdir()) == []

@@ -7,13 +7,13 @@ Bad input raises :class:`slosh_pin.SloshModelError` (exit 2, one line).
 from __future__ import annotations
 
 import math
-import os
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
+from .. import files
 from ..errors import SloshModelError
 
 #: Samples recorded per spin period when the viewer runs the simulation itself.
@@ -21,6 +21,10 @@ SAMPLES_PER_SPIN = 8
 #: Default simulated time: this many linear time constants, clipped to DURATION_RANGE (s).
 DURATION_TAUS = 3.0
 DURATION_RANGE = (60.0, 3000.0)
+#: Most integrator steps a view simulates, and the measured time of one step (s: 0.43-0.59 ms for the
+#: bundled models on the 2-core reference machine, rk8): 1e6 steps take about 8 minutes.
+MAX_VIEW_STEPS = 1_000_000
+STEP_SECONDS = 5e-4
 
 
 def add_arguments(p) -> None:
@@ -29,7 +33,12 @@ def add_arguments(p) -> None:
     g.add_argument("--html", metavar="FILE",
                    help="write one self-contained HTML page (works offline, no server) instead of "
                         "showing it live; refuses to replace a file it did not write unless --force")
-    g.add_argument("--force", action="store_true", help="with --html: replace FILE whatever it is")
+    g.add_argument("--force", action="store_true",
+                   help="with --html: replace FILE even if this tool did not write it (a regular file "
+                        "only: never a symlink, FIFO, device or directory)")
+    g.add_argument("--mesh-dir", action="append", default=[], metavar="DIR",
+                   help="also embed mesh files and textures from DIR (repeatable); by default only "
+                        "those inside the URDF's own folder are embedded, anything else is refused")
     g.add_argument("--zmq-url", metavar="URL",
                    help="send to this running meshcat server (e.g. tcp://127.0.0.1:6000, as printed by "
                         "meshcat-server) instead of starting one")
@@ -60,6 +69,18 @@ def default_duration(sm, w: float) -> float:
     return float(np.clip(DURATION_TAUS * tau, *DURATION_RANGE))
 
 
+def check_steps(duration: float, dt: float) -> None:
+    """Refuse a simulation of more than MAX_VIEW_STEPS steps, giving the count and the time it takes."""
+    steps = duration / dt
+    if steps > MAX_VIEW_STEPS:
+        t = steps * STEP_SECONDS
+        took = f"{t / 3600:.3g} h" if t >= 3600 else f"{t / 60:.3g} min"
+        raise SloshModelError(
+            f"--duration {duration:g} s: {steps:.3g} integrator steps of {dt:.3g} s, more than the "
+            f"{MAX_VIEW_STEPS:.0e} the viewer runs (they would take about {took}); give a shorter "
+            "--duration, or simulate once, save the History and replay it with --history")
+
+
 def simulate_for_view(sm, rpm: float, nutation_deg: float, duration: float | None,
                       progress: bool = False):
     """Simulate with samples exactly SAMPLES_PER_SPIN per spin period (the integrator step is the
@@ -72,6 +93,7 @@ def simulate_for_view(sm, rpm: float, nutation_deg: float, duration: float | Non
     n = SAMPLES_PER_SPIN * int(math.ceil(period / (SAMPLES_PER_SPIN * h)))
     if duration is None:
         duration = default_duration(sm, w)
+    check_steps(duration, period / n)
     return simulate(sm, rpm, nutation_deg=nutation_deg, duration=duration, dt=period / n,
                     samples_per_spin=SAMPLES_PER_SPIN, stop_growth=None, progress=progress)
 
@@ -93,14 +115,11 @@ def load_history(path: str, duration: float | None):
 
 
 def check_output(path: str, force: bool, inputs: list[str]) -> Path:
-    """The --html target: refuse directories, missing parents, our own inputs, and (without --force)
-    any existing file this tool did not write."""
+    """The --html target: a regular file or a new name in an existing folder (never a symlink,
+    directory, FIFO or device, see :func:`slosh_pin.files.check_target`), not one of our inputs, and
+    (without --force) absent or a page this tool wrote. Nothing is opened but a regular file."""
     from .page import is_ours
-    p = Path(path)
-    if p.is_dir():
-        raise SloshModelError(f"--html {path}: is a directory (give a file name, e.g. {p / 'view.html'})")
-    if not p.parent.is_dir():
-        raise SloshModelError(f"--html {path}: directory {p.parent} does not exist")
+    p = files.check_target(path, "--html")
     for src in inputs:
         if src and p.exists() and Path(src).exists() and p.resolve() == Path(src).resolve():
             raise SloshModelError(f"--html {path}: is an input of this command, refusing to overwrite it")
@@ -157,7 +176,7 @@ def build(args, vis, load_model, progress: bool = False):
         if args.duration is not None:
             _check_number("--duration", args.duration, 0.0)
         hist = simulate_for_view(sm, args.rpm, args.nutation_deg, args.duration, progress)
-    stage = Stage(sm, exaggerate=args.exaggerate)
+    stage = Stage(sm, exaggerate=args.exaggerate, mesh_dirs=getattr(args, "mesh_dir", ()))
     shown = animate.show(vis, stage, hist, speed=args.speed, strobe=args.strobe)
     return stage, hist, shown
 
@@ -182,9 +201,7 @@ def run(args, load_model) -> int:
         window.title, window.legend = shown.title, shown.legend
         window.readout = animate.readout(hist, shown.speed)
         text = vis.static_html()
-        tmp = out.with_name(f".{out.name}.tmp{os.getpid()}")
-        tmp.write_text(text, encoding="utf-8")
-        os.replace(tmp, out)
+        files.write_text(out, text, label="--html")
         print(f"wrote {out} ({len(text) / 1e6:.2f} MB): {shown.title}; {summary(shown)}")
         if args.open:
             import webbrowser

@@ -17,6 +17,8 @@ import json
 import os
 from pathlib import Path
 
+from .. import files
+
 GENERATOR = "slosh_pin.viz"
 
 
@@ -162,10 +164,6 @@ def page(commands: list[bytes], title: str, legend: list[str], readout: dict) ->
 
 
 def is_ours(path: str | os.PathLike) -> bool:
-    """True if ``path`` is a page this module wrote (safe to overwrite)."""
-    try:
-        with open(path, "rb") as f:
-            head = f.read(4096)
-    except OSError:
-        return False
-    return f'<meta name="generator" content="{GENERATOR}'.encode() in head
+    """True if ``path`` is a page this module wrote (safe to overwrite); never opens anything but a
+    regular file (a FIFO would block)."""
+    return files.is_ours(path, f'<meta name="generator" content="{GENERATOR}'.encode())
