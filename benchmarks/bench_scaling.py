@@ -19,6 +19,7 @@ from slosh_pin.dynamics import Dynamics
 from slosh_pin.linear import linearize
 from slosh_pin.simulate import default_step
 from slosh_pin.spin import stack_axes, steady_spin_velocity
+from slosh_pin.steady import SteadySpin
 
 from common import RPM, W, fmt_s, load, loglog_exponent, ring_urdf, table, time_interleaved
 
@@ -37,10 +38,10 @@ def run(workdir, quick: bool) -> dict:
     for n in NS:
         sm = load(workdir, f"ring{n}", ring_urdf(n))
         m = mjcf.compile_model(sm)
-        lin = linearize(sm, W)
+        lin = linearize(sm, w=W)
         dyn = Dynamics(sm)
         q0 = pin.neutral(sm.model)
-        v0 = steady_spin_velocity(sm, stack_axes(sm), W, 0.1)  # spin plus a nutation rate
+        v0 = steady_spin_velocity(sm, stack_axes(sm), w=W, transverse_rate=0.1)  # spin plus a nutation rate
         tc = lambda sm=sm: sp.time_constant(sm, RPM, "linear")  # noqa: E731
         eig = lambda a=lin.a: np.linalg.eig(a)  # noqa: E731
         calls = {
@@ -60,7 +61,7 @@ def run(workdir, quick: bool) -> dict:
         for k in ("simulate 1 s", "mujoco 1 s"):
             t[k] = {s: v / sim_t if s != "n" else v for s, v in t[k].items()}
         per_n[n] = {"nv": sm.model.nv, "state_dim": lin.a.shape[0], "tau_s": lin.tau_s,
-                    "default_step_s": default_step(sm, W), "timing_s": t}
+                    "default_step_s": default_step(SteadySpin(sm, w=W)), "timing_s": t}
     big = [n for n in NS if n >= 4]
     fits = {k: loglog_exponent(big, [per_n[n]["timing_s"][k]["median"] for n in big]) for k in COLS}
     rows = [[n, per_n[n]["nv"], f"{per_n[n]['tau_s']:.1f}", f"{per_n[n]['default_step_s']:.4f}",

@@ -47,7 +47,7 @@ def run(workdir, quick: bool) -> dict:
     T = 50.0 if quick else 1000.0
     t_speed = 10.0 if quick else 20.0
     sp_ref, mj_ref = SP_REF["quick" if quick else "full"], MJ_REF["quick" if quick else "full"]
-    q0, v0 = initial_state(sm, W, 1.0)
+    q0, v0 = initial_state(sm, w=W, nutation_deg=1.0)
     qp, qv = mjcf.state_from_pinocchio(m, sm, q0, v0)
 
     def sp_sim(integ, dt, duration):

@@ -83,8 +83,8 @@ class RelativeEquilibrium:
         """(q, v): this pose, spinning at w with a transverse rate giving ``nutation_deg`` of nutation
         (as :func:`slosh_pin.spin.initial_state`, which it is for the neutral pose)."""
         if not self.deflected:
-            return initial_state(sm, self.w, nutation_deg, self.axes)
-        _, v = initial_state(sm, self.w, nutation_deg, self.axes)  # validates nutation_deg; v uses axes
+            return initial_state(sm, w=self.w, nutation_deg=nutation_deg, axes=self.axes)
+        _, v = initial_state(sm, w=self.w, nutation_deg=nutation_deg, axes=self.axes)  # validates nutation_deg; v uses axes
         return self.q.copy(), v
 
 
@@ -114,23 +114,7 @@ def spring_cut_crossed(sm: SloshModel, q_before: np.ndarray, q_after: np.ndarray
     return ""
 
 
-#: The spin axis's moment and a transverse one closer than this (relative) are equal to rounding.
-DEGENERATE_RTOL = 1e-9
-
-
-def check_nutation_exists(sm: SloshModel, axes: StackAxes) -> None:
-    """Refuse a stack whose spin moment equals a transverse one (e.g. a sphere-like stack): its rigid
-    nutation frequency w |Is - IT| / IT is zero, there is no nutation mode and no time constant (the
-    linearisation would otherwise return a slosh mode's eigenvalue in its place)."""
-    for i_t in axes.i_transverse:
-        if abs(axes.i_spin - i_t) <= DEGENERATE_RTOL * max(i_t, axes.i_spin):
-            raise SloshModelError(
-                f"{sm.source}: spin moment {axes.i_spin:.9g} kg m^2 equals a transverse moment "
-                f"{i_t:.9g} kg m^2: the rigid stack has no nutation (frequency w |Is - IT| / IT = 0), "
-                "so there is no nutation time constant")
-
-
-def _tolerance(w: float, axes: StackAxes) -> float:
+def _tolerance(axes: StackAxes, *, w: float) -> float:
     return EQUILIBRIUM_RTOL * w * w * max(1.0, float(np.linalg.norm(axes.com)))
 
 
@@ -149,7 +133,7 @@ def acceleration_residual(dyn: Dynamics, q: np.ndarray, v: np.ndarray) -> float:
 class _Problem:
     """The steady-spin conditions of one model at one spin rate, in the joints' tangent coordinates."""
 
-    def __init__(self, sm: SloshModel, w: float):
+    def __init__(self, sm: SloshModel, *, w: float):
         self.sm, self.w = sm, w
         self.model = sm.model
         self.dyn = Dynamics(sm)
@@ -162,7 +146,7 @@ class _Problem:
 
     def state(self, q: np.ndarray) -> tuple[StackAxes, np.ndarray]:
         axes = stack_axes(self.sm, q)
-        return axes, steady_spin_velocity(self.sm, axes, self.w)
+        return axes, steady_spin_velocity(self.sm, axes, w=self.w)
 
     def gradient(self, q: np.ndarray) -> np.ndarray:
         """r(u) (N m): the joints' generalised force imbalance in steady spin = dV_w/du."""
@@ -199,7 +183,7 @@ def _refuse(sm: SloshModel, prob: _Problem, why: str) -> SloshModelError:
     worst = int(np.argmax(np.linalg.norm(r0, axis=1)))
     sj = sm.slosh[worst]
     return SloshModelError(
-        f"{sm.source}: slosh body {_body_link(sm, sj.joint_id)!r} (joint {sj.name!r}, {sj.model}) is not "
+        f"{sm.source}: slosh body {_body_link(sm, sj.joint_id)!r} (joint {sj.name!r}, {sj.kind}) is not "
         f"in relative equilibrium at its neutral pose under spin at {prob.w:.6g} rad/s: unbalanced "
         f"pivot torque {np.linalg.norm(r0[worst]):.4g} N m (centrifugal against spring; a pendulum off "
         f"the spin axis must point radially, away from the axis, or have a spring that balances it); "
@@ -222,7 +206,7 @@ def _polish(prob: _Problem, dyn: Dynamics, eq: RelativeEquilibrium) -> RelativeE
     return eq
 
 
-def relative_equilibrium(sm: SloshModel, w: float, axes: StackAxes | None = None,
+def relative_equilibrium(sm: SloshModel, *, w: float, axes: StackAxes | None = None,
                          dyn: Dynamics | None = None) -> RelativeEquilibrium:
     """The relative equilibrium at spin ``w`` rad/s nearest the neutral pose (see the module doc).
 
@@ -233,19 +217,20 @@ def relative_equilibrium(sm: SloshModel, w: float, axes: StackAxes | None = None
     dyn = dyn or Dynamics(sm)
     q = pin.neutral(sm.model)
     axes = axes or stack_axes(sm)
-    v = steady_spin_velocity(sm, axes, w)
+    v = steady_spin_velocity(sm, axes, w=w)
     resid = acceleration_residual(dyn, q, v)
-    if resid <= _tolerance(w, axes) or not sm.slosh:
+    if resid <= _tolerance(axes, w=w) or not sm.slosh:
         return RelativeEquilibrium(w, q, v, axes, np.zeros((len(sm.slosh), 3)), resid, 0)
 
-    return _descend(sm, _Problem(sm, w), dyn, w, q)
+    return _descend(sm, _Problem(sm, w=w), dyn, q)
 
 
-def _descend(sm: SloshModel, prob: "_Problem", dyn: Dynamics, w: float, q: np.ndarray,
+def _descend(sm: SloshModel, prob: "_Problem", dyn: Dynamics, q: np.ndarray,
              refuse=None) -> RelativeEquilibrium:
     """Saddle-free Newton with backtracking on V_w from pose q to the relative equilibrium below it;
     refuse(why) makes the error when there is none (default: :func:`_refuse`)."""
     refuse = refuse or (lambda why: _refuse(sm, prob, why))
+    w = prob.w
     energy, g = prob.potential(q), prob.gradient(q)
     for it in range(1, MAX_ITERATIONS + 1):
         lam, vec = np.linalg.eigh(prob.hessian(q))
@@ -277,7 +262,7 @@ def _descend(sm: SloshModel, prob: "_Problem", dyn: Dynamics, w: float, q: np.nd
         g = prob.gradient(q)  # (also the next iteration's)
         # balanced when the accelerations vanish, or the pivot torques do (a slosh body of tiny inertia
         # turns a rounding-level torque into a large acceleration: 1e-15 N m / 1e-9 kg m^2)
-        if resid <= _tolerance(w, axes) or _torque_balanced(g, big):
+        if resid <= _tolerance(axes, w=w) or _torque_balanced(g, big):
             return _polish(prob, dyn, RelativeEquilibrium(w, q, v, axes, theta, resid, it))
         if alpha < 1e-6 and np.linalg.norm(alpha * step) < 1e-14:
             break
@@ -289,7 +274,7 @@ def _descend(sm: SloshModel, prob: "_Problem", dyn: Dynamics, w: float, q: np.nd
 KICK = 0.05
 
 
-def escape_saddle(sm: SloshModel, w: float, eq: RelativeEquilibrium,
+def escape_saddle(sm: SloshModel, eq: RelativeEquilibrium,
                   dyn: Dynamics | None = None) -> list[RelativeEquilibrium]:
     """The relative equilibria the damped slosh bodies fall into from ``eq`` when ``eq`` is a maximum
     or saddle of V_w: Newton down from ``eq`` pushed :data:`KICK` either way along the most negative
@@ -307,8 +292,8 @@ def escape_saddle(sm: SloshModel, w: float, eq: RelativeEquilibrium,
     a maximum of V_w; with damping it rarely does for long). Raises SloshModelError, naming the body, when
     the descent finds no pose where the model holds.
     """
-    dyn = dyn or Dynamics(sm)
-    prob = _Problem(sm, w)
+    dyn, w = dyn or Dynamics(sm), eq.w
+    prob = _Problem(sm, w=w)
     lam, vec = np.linalg.eigh(prob.hessian(eq.q))
     if not lam.size or not lam.min() < -1e-9 * np.abs(lam).max():
         return []
@@ -323,7 +308,7 @@ def escape_saddle(sm: SloshModel, w: float, eq: RelativeEquilibrium,
             f"steady-spin pose at {w:.6g} rad/s (its pivot spring is weaker than the centrifugal pull of its "
             f"own tilt: the effective potential curves down, {lam.min():.4g} N m/rad), and no stable "
             f"equilibrium was found off it: {why}")
-    found = [_descend(sm, prob, dyn, w, prob.pose(eq.q, sign * kick), refuse) for sign in (1.0, -1.0)]
+    found = [_descend(sm, prob, dyn, prob.pose(eq.q, sign * kick), refuse) for sign in (1.0, -1.0)]
     energy = [prob.potential(f.q) for f in found]
     low = min(energy)
     keep = [f for f, e in zip(found, energy) if e <= low + 1e-9 * abs(low)]
@@ -332,9 +317,9 @@ def escape_saddle(sm: SloshModel, w: float, eq: RelativeEquilibrium,
     return keep
 
 
-def potential_curvature(sm: SloshModel, w: float, q: np.ndarray | None = None) -> np.ndarray:
+def potential_curvature(sm: SloshModel, *, w: float, q: np.ndarray | None = None) -> np.ndarray:
     """Eigenvalues (ascending, N m/rad) of the Hessian of the effective potential V_w (module doc) in
     the slosh joints' tangent coordinates at pose ``q`` (default: the neutral pose), spin ``w`` rad/s.
     A negative one: the pose is a maximum or saddle of V_w and tips over under damping."""
-    prob = _Problem(sm, w)
+    prob = _Problem(sm, w=w)
     return np.linalg.eigvalsh(prob.hessian(prob.q0 if q is None else q))

@@ -28,11 +28,12 @@ import numpy as np
 import pinocchio as pin
 
 from .dynamics import Dynamics
-from .equilibrium import RelativeEquilibrium, check_nutation_exists, escape_saddle, relative_equilibrium
+from .equilibrium import RelativeEquilibrium, escape_saddle, relative_equilibrium
 from .errors import SloshModelError
 from .pivot import pivot_jacobians, pivot_torque
 from .so3 import cross3
-from .spin import StackAxes
+from .spin import StackAxes, check_nutation_exists, check_stable_spin
+from .units import rad_s_to_rpm
 from .urdf import SloshModel
 
 
@@ -115,36 +116,50 @@ def state_matrix(sm: SloshModel, q: np.ndarray, v: np.ndarray, dyn: Dynamics | N
     return a
 
 
-def linearize(sm: SloshModel, w: float, axes: StackAxes | None = None,
+def settle(sm: SloshModel, eq: RelativeEquilibrium, dyn: Dynamics) -> tuple[LinearResult, SloshModelError | None]:
+    """Linearise about ``eq``; when a mode other than the nutation grows there and ``eq`` is a maximum
+    or saddle of the effective potential (a slosh body whose spring is weaker than the centrifugal pull
+    of its own tilt), about the equilibrium it falls into instead
+    (:func:`~slosh_pin.equilibrium.escape_saddle`: off-axis, deflected). Returns that linearisation
+    and, when the stack tips to nowhere the model holds, the error saying so (else None)."""
+    lin = linearize_at(sm, eq, dyn)
+    escape_error = None
+    if lin.unstable_modes.size:
+        try:
+            fallen = escape_saddle(sm, eq, dyn)
+        except SloshModelError as e:  # it tips, to nowhere the model holds: no time constant
+            escape_error, fallen = e, []
+        if fallen:
+            # of the equally low poses (mirror images the spin sense tells apart), the worst case
+            lin = max((linearize_at(sm, f, dyn) for f in fallen), key=lambda r: r.nutation_eigenvalue.real)
+    return lin, escape_error
+
+
+def refuse_unstable_spin(sm: SloshModel, lin: LinearResult, escape_error: SloshModelError | None) -> None:
+    """SloshModelError when a mode other than the nutation still grows after :func:`settle`: then
+    there is no nutation time constant."""
+    if escape_error is not None:
+        raise escape_error
+    if lin.unstable_modes.size:
+        raise _unstable_error(sm, lin)
+
+
+def linearize(sm: SloshModel, *, w: float, axes: StackAxes | None = None,
               refuse_unstable: bool = True) -> LinearResult:
-    """Linearise about steady spin at ``w`` rad/s (see module doc) and pick out the nutation mode.
+    """Linearise about steady spin at ``w`` rad/s (keyword-only: ``slosh_pin.linearize(sm, rpm)`` is the
+    rpm form) and pick out the nutation mode. :class:`slosh_pin.steady.SteadySpin` does the same once
+    per model and spin rate and keeps it, for callers that need more than the answer.
 
     Steady spin must be a relative equilibrium: the neutral pose when it is one, else the pose Newton
     finds on the steady-spin conditions (:mod:`slosh_pin.equilibrium`; SloshModelError naming the body
-    when there is none). When a mode other than the nutation grows there and the equilibrium is a
-    maximum or saddle of the effective potential (a slosh body whose spring is weaker than the
-    centrifugal pull of its own tilt), the stack is linearised about the equilibrium it falls into
-    instead (:func:`~slosh_pin.equilibrium.escape_saddle`: off-axis, deflected). If a mode other than
-    the nutation still grows, there is no nutation time constant: SloshModelError, unless
-    ``refuse_unstable`` is False (then see :attr:`LinearResult.unstable_modes`).
+    when there is none); a stack that tips over from it is linearised where it falls (:func:`settle`).
+    If a mode other than the nutation still grows, there is no nutation time constant:
+    SloshModelError, unless ``refuse_unstable`` is False (then see :attr:`LinearResult.unstable_modes`).
     """
     dyn = Dynamics(sm)
-    eq = relative_equilibrium(sm, w, axes, dyn)
-    lin = _linearize_at(sm, eq, dyn)
-    unstable = lin.unstable_modes
-    if unstable.size:
-        try:
-            fallen = escape_saddle(sm, w, eq, dyn)
-        except SloshModelError:  # it tips, to nowhere the model holds: no time constant
-            if refuse_unstable:
-                raise
-            fallen = []
-        if fallen:
-            # of the equally low poses (mirror images the spin sense tells apart), the worst case
-            lin = max((_linearize_at(sm, f, dyn) for f in fallen), key=lambda r: r.nutation_eigenvalue.real)
-            unstable = lin.unstable_modes
-    if refuse_unstable and unstable.size:
-        raise _unstable_error(sm, lin)
+    lin, escape_error = settle(sm, relative_equilibrium(sm, w=w, axes=axes, dyn=dyn), dyn)
+    if refuse_unstable:
+        refuse_unstable_spin(sm, lin, escape_error)
     return lin
 
 
@@ -159,7 +174,7 @@ def _unstable_error(sm: SloshModel, lin: LinearResult) -> SloshModelError:
     where = "steady spin" + (f" about the deflected equilibrium (slosh joints turned up to "
                              f"{eq.deflection_deg.max():.3g} deg)" if eq is not None and eq.deflected else "")
     return SloshModelError(
-        f"{sm.source}: {where} at {lin.w:.6g} rad/s ({lin.w * 60 / (2 * np.pi):.4g} rpm) is unstable in a "
+        f"{sm.source}: {where} at {lin.w:.6g} rad/s ({rad_s_to_rpm(lin.w):.4g} rpm) is unstable in a "
         f"slosh mode, not only in the nutation: eigenvalue {lam.real:.4g}{lam.imag:+.4g}j 1/s (grows by e "
         f"every {1 / lam.real:.3g} s), mostly joint {name!r}; the slosh bodies do not stay in relative "
         f"equilibrium, so there is no nutation time constant (stiffen that pivot or spin slower)")
@@ -176,10 +191,10 @@ def condition_numbers(vec: np.ndarray) -> np.ndarray:
     return np.linalg.norm(inv, axis=1) * np.linalg.norm(vec, axis=0)
 
 
-def _linearize_at(sm: SloshModel, eq: RelativeEquilibrium, dyn: Dynamics) -> LinearResult:
-    """Linearise about the relative equilibrium ``eq`` and pick out the nutation mode."""
+def linearize_at(sm: SloshModel, eq: RelativeEquilibrium, dyn: Dynamics) -> LinearResult:
+    """Linearise about the relative equilibrium ``eq`` and pick out the nutation mode (SloshModelError
+    for spin about the intermediate axis, or a stack without nutation: :mod:`slosh_pin.spin`)."""
     w, axes, q, v = eq.w, eq.axes, eq.q, eq.v
-    from .timeconst import check_stable_spin  # (timeconst imports this module)
     check_stable_spin(sm, axes)
     check_nutation_exists(sm, axes)
     model = sm.model
@@ -214,7 +229,7 @@ def _linearize_at(sm: SloshModel, eq: RelativeEquilibrium, dyn: Dynamics) -> Lin
     proj = b.T @ mdv
     try:
         rigid = np.real(np.einsum("ij,ij->j", np.conj(proj), np.linalg.solve(b.T @ m @ b, proj)))
-        w_rigid = axes.rigid_nutation_frequency(w)
+        w_rigid = axes.rigid_nutation_frequency(w=w)
     except (np.linalg.LinAlgError, ZeroDivisionError):  # e.g. moments of 1e-308: their products underflow
         raise SloshModelError(
             f"{sm.source}: the stack's principal moments {np.array2string(axes.moments, precision=4)} kg m^2 "

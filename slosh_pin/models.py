@@ -5,6 +5,7 @@ from importlib import resources
 from pathlib import Path
 
 from .errors import SloshModelError
+from .urdf import SloshModel, load_urdf
 
 
 def _dir() -> Path:
@@ -24,11 +25,18 @@ def path(name: str) -> Path:
     return p
 
 
-def resolve(model: str | Path) -> Path:
+def resolve(name_or_path: str | Path) -> Path:
     """A URDF path, or a bundled model's name, -> a path (SloshModelError when neither)."""
-    p = Path(model)
-    if p.suffix == ".urdf" or p.exists() or "/" in str(model):
+    p = Path(name_or_path)
+    if p.suffix == ".urdf" or p.exists() or "/" in str(name_or_path):
         if not p.is_file():
-            raise SloshModelError(f"{model}: no such file")
+            raise SloshModelError(f"{name_or_path}: no such file")
         return p
-    return path(str(model))
+    return path(str(name_or_path))
+
+
+def load(name_or_path: str | Path, name: str | None = None) -> SloshModel:
+    """Load a URDF path or a bundled model name (see :func:`names`); ``name``: the model's name
+    (default: the file's stem). The same function as ``slosh_pin.load``."""
+    p = resolve(name_or_path)
+    return load_urdf(p, name=name or p.stem)

@@ -160,7 +160,7 @@ def compute(out: Path, progress: bool = False, workers: int | None = None) -> di
                                           [r["tau_s"] for r in v])) for k, v in curves.items()}
         # below k_c the on-axis pendulum tips over (README, "Spin stability"); V_w'' = k - k_c in tilt
         res["fig6_critical_k"], res["fig6_critical_k_small_spin"] = (
-            float(-potential_curvature(m.with_params(tank_pivot_stiffness=(0.0, 0.0, 0.0)), 2 * np.pi).min())
+            float(-potential_curvature(m.with_params(tank_pivot_stiffness=(0.0, 0.0, 0.0)), w=2 * np.pi).min())
             for m in (pend, no_swirl))
         res["fig6_min"] = minimum(curves["3-DOF (nominal)"])
         res["fig6_exact"] = {

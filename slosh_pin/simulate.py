@@ -5,14 +5,13 @@ import math
 
 import numpy as np
 
-from .dynamics import Dynamics
-from .equilibrium import relative_equilibrium, spring_cut_crossed, spring_singularity
+from .equilibrium import spring_cut_crossed, spring_singularity
 from .errors import SloshModelError, finite_numbers
 from .history import History
 from .integrate import RKMK, LieChart, tableau
-from .linear import linearize
 from .pivot import rotation_vectors
-from .spin import check_rpm, nutation_angle
+from .spin import nutation_angle
+from .steady import SteadySpin
 from .urdf import SloshModel
 
 #: h * |lambda_max| per integrator: the step is chosen from the model's fastest mode. At these values the
@@ -24,11 +23,9 @@ from .urdf import SloshModel
 STEP_FACTOR = {"rk4": 0.1, "rk8": 0.4}
 
 
-def default_step(sm: SloshModel, w: float, integrator: str = "rk8", lin=None) -> float:
-    """Step (s) = STEP_FACTOR / max(|lambda|_max of the linearisation, w); lin: that linearisation, if
-    already made."""
-    lin = lin or linearize(sm, w, refuse_unstable=False)
-    return STEP_FACTOR[integrator] / max(lin.fastest_rate, w)
+def default_step(spin: SteadySpin, integrator: str = "rk8") -> float:
+    """Step (s) = STEP_FACTOR / max(|lambda|_max of the steady spin's linearisation, w)."""
+    return STEP_FACTOR[integrator] / max(spin.linearize(refuse_unstable=False).fastest_rate, spin.w)
 
 
 #: A run longer than this many steps is refused up front (1e8 steps of ~0.3 ms: over 8 hours).
@@ -57,8 +54,9 @@ class _Health:
     """The divergence checks of one run: finite state and unit quaternions every step, energy and
     momentum at every recorded sample (their values are computed for the history anyway)."""
 
-    def __init__(self, sm: SloshModel, w: float, h: float, n_steps: int, dt_given: bool, integrator: str):
-        self.sm, self.w, self.h, self.n_steps = sm, w, h, n_steps
+    def __init__(self, spin: SteadySpin, h: float, n_steps: int, dt_given: bool, integrator: str):
+        sm = spin.sm
+        self.spin, self.sm, self.h, self.n_steps = spin, sm, h, n_steps
         self.dt_given, self.integrator = dt_given, integrator
         # (name, q slice, v slice) of the core's free-flyer and of every slosh joint
         self.parts = [("core body (free-flyer)", slice(0, 7), slice(0, 6))] + [
@@ -78,7 +76,7 @@ class _Health:
                 f"{self.n_steps}, dt = {self.h:.6g} s, {self.integrator}): {what}: {near_cut}")
         hint = "try a smaller dt"
         try:  # how the step compares with the fastest mode of steady spin (the default step's rule)
-            rate = linearize(self.sm, self.w, refuse_unstable=False).fastest_rate
+            rate = self.spin.linearize(refuse_unstable=False).fastest_rate
             hint += (f" (this one is {self.h * rate:.3g} / |lambda|max, the default "
                      f"{STEP_FACTOR[self.integrator]} / |lambda|max)")
         except SloshModelError:
@@ -176,7 +174,12 @@ def simulate(sm: SloshModel, rpm: float = 60.0, nutation_deg: float = 1.0, durat
     unit quaternions, energy never rising, momentum constant: :data:`ENERGY_RTOL` and friends); a run
     that fails a check stops with a :class:`SloshModelError` saying when and what.
     """
-    w = check_rpm(rpm, f"{sm.source}: ")
+    return simulate_spin(SteadySpin.from_rpm(sm, rpm), nutation_deg=nutation_deg, duration=duration, dt=dt,
+                         integrator=integrator, samples_per_spin=samples_per_spin, stop_growth=stop_growth,
+                         progress=progress, q0=q0, v0=v0)
+
+
+def _check_options(sm: SloshModel, duration, integrator, samples_per_spin, stop_growth) -> None:
     if not _real(duration) > 0:
         raise SloshModelError(f"{sm.source}: duration={duration!r}: must be finite and > 0 s")
     if integrator not in STEP_FACTOR:
@@ -185,35 +188,50 @@ def simulate(sm: SloshModel, rpm: float = 60.0, nutation_deg: float = 1.0, durat
         raise SloshModelError(f"{sm.source}: samples_per_spin={samples_per_spin!r}: must be finite and > 0")
     if stop_growth is not None and not _real(stop_growth) > 1:
         raise SloshModelError(f"{sm.source}: stop_growth={stop_growth!r}: must be None or a factor > 1")
-    # Start from steady spin about the relative equilibrium the linearisation settles on (the neutral
-    # pose unless a slosh body is pulled out of it or tips over from it: slosh_pin.equilibrium), with the
-    # spin axis of that pose. A slosh mode that grows there is not refused: the run shows what happens.
+
+
+def _start(spin: SteadySpin, nutation_deg: float, dt, q0, v0):
+    """(equilibrium, q0, v0): steady spin about the relative equilibrium the
+    linearisation settles on (the neutral pose unless a slosh body is pulled out of it or tips over
+    from it: slosh_pin.equilibrium), with the spin axis of that pose, or the given start state. A slosh
+    mode that grows there is not refused: the run shows what happens."""
+    sm = spin.sm
     try:
-        lin = linearize(sm, w, refuse_unstable=False)
-        eq = lin.equilibrium
+        spin.linearize(refuse_unstable=False)
     except SloshModelError:
         if dt is None:  # the default step is sized from the linearisation
             raise
         # no nutation mode to linearise (e.g. spin about the intermediate axis): still simulate, from the
         # equilibrium the spin pulls the slosh bodies to, and let the run show what happens
-        lin, eq = None, relative_equilibrium(sm, w)
-    axes = eq.axes
+    eq = spin.equilibrium
     if q0 is None or v0 is None:
-        q0, v0 = eq.initial_state(sm, nutation_deg)
-    else:
-        q0 = _check_start(sm, "q0", q0, sm.model.nq)
-        v0 = _check_start(sm, "v0", v0, sm.model.nv)
-        for i in [3] + [j.idx_q for j in sm.slosh]:
-            if abs(np.linalg.norm(q0[i:i + 4]) - 1.0) > QUATERNION_TOL:
-                raise SloshModelError(f"{sm.source}: q0[{i}:{i + 4}]: quaternion norm "
-                                      f"{np.linalg.norm(q0[i:i + 4]):.12g}, must be 1")
+        return (eq, *eq.initial_state(sm, nutation_deg))
+    q0 = _check_start(sm, "q0", q0, sm.model.nq)
+    v0 = _check_start(sm, "v0", v0, sm.model.nv)
+    for i in [3] + [j.idx_q for j in sm.slosh]:
+        if abs(np.linalg.norm(q0[i:i + 4]) - 1.0) > QUATERNION_TOL:
+            raise SloshModelError(f"{sm.source}: q0[{i}:{i + 4}]: quaternion norm "
+                                  f"{np.linalg.norm(q0[i:i + 4]):.12g}, must be 1")
+    return eq, q0, v0
+
+
+def simulate_spin(spin: SteadySpin, nutation_deg: float = 1.0, duration: float = 3000.0,
+                  dt: float | None = None, integrator: str = "rk8", samples_per_spin: float = 8.0,
+                  stop_growth: float | None = 10.0, progress: bool = False,
+                  q0: np.ndarray | None = None, v0: np.ndarray | None = None) -> History:
+    """:func:`simulate` of a :class:`~slosh_pin.steady.SteadySpin` (its equilibrium and linearisation
+    are reused, not rebuilt)."""
+    sm, w = spin.sm, spin.w
+    _check_options(sm, duration, integrator, samples_per_spin, stop_growth)
+    eq, q0, v0 = _start(spin, nutation_deg, dt, q0, v0)
+    axes = eq.axes
     try:
-        h = default_step(sm, w, integrator, lin) if dt is None else float(dt)
+        h = default_step(spin, integrator) if dt is None else float(dt)
     except (TypeError, ValueError):
         raise SloshModelError(f"{sm.source}: dt={dt!r}: not a number") from None
     if not (math.isfinite(h) and h > 0):
         raise SloshModelError(f"{sm.source}: dt={dt!r}: must be finite and > 0 s")
-    dyn = Dynamics(sm)
+    dyn = spin.dynamics
     stepper = RKMK(sm.model, dyn.acceleration, h, tableau(integrator), LieChart(sm.model))
     model = sm.model
     n_steps = int(math.ceil(float(duration) / h - 1e-9))
@@ -254,7 +272,7 @@ def simulate(sm: SloshModel, rpm: float = 60.0, nutation_deg: float = 1.0, durat
     if progress:
         from tqdm import tqdm
         bar = tqdm(total=round(n_steps * h), unit="sim s", desc=f"simulate {sm.name}", leave=False)
-    health = _Health(sm, w, h, n_steps, dt is not None, integrator)
+    health = _Health(spin, h, n_steps, dt is not None, integrator)
     q, v = q0.copy(), v0.copy()
     record(0.0, q, v)
     health.sample(0, q, rec["e"][0], rec["h"][0])

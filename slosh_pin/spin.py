@@ -1,4 +1,7 @@
-"""Steady spin of the whole stack: spin axis, initial state with a nutation angle, nutation angle.
+"""Steady spin of the whole stack: spin axis, initial state with a nutation angle, nutation angle, and
+the checks on the stack's moments that decide whether a nutation time constant can exist (spin about
+the intermediate axis; no nutation at all). The whole steady-spin object, with its equilibrium and
+linearisation, is :class:`slosh_pin.steady.SteadySpin`.
 
 The spin axis is the principal axis of the whole stack (slosh bodies at their neutral pose) nearest the
 root link's z axis, through the system CM. The nutation angle is the angle between that body-fixed axis
@@ -45,7 +48,7 @@ class StackAxes:
         others = [float(self.moments[i]) for i in range(3) if i != self.spin_index]
         return others[0], others[1]
 
-    def rigid_nutation_frequency(self, w: float) -> float:
+    def rigid_nutation_frequency(self, *, w: float) -> float:
         """Body-frame nutation frequency (rad/s) of the stack with its slosh bodies locked:
         w sqrt((Is - I1)(Is - I2) / (I1 I2)); w |Is - IT| / IT for an axisymmetric stack."""
         i1, i2 = self.i_transverse
@@ -78,7 +81,7 @@ def stack_axes(sm: SloshModel, q: np.ndarray | None = None) -> StackAxes:
     return StackAxes(float(data.Ig.mass), com, inertia, moments, axes, spin_index)
 
 
-def steady_spin_velocity(sm: SloshModel, axes: StackAxes, w: float,
+def steady_spin_velocity(sm: SloshModel, axes: StackAxes, *, w: float,
                          transverse_rate: float = 0.0) -> np.ndarray:
     """Generalised velocity v of the rigid stack spinning at ``w`` rad/s about its spin axis through the
     CM, plus ``transverse_rate`` rad/s about a transverse principal axis; slosh joints at rest.
@@ -92,18 +95,7 @@ def steady_spin_velocity(sm: SloshModel, axes: StackAxes, w: float,
     return v
 
 
-def check_rpm(rpm: float, source: str = "") -> float:
-    """Validate a spin rate in rpm (finite, > 0, < 10000) and return it in rad/s."""
-    try:
-        r = float(rpm)
-    except (TypeError, ValueError):
-        raise SloshModelError(f"{source}rpm={rpm!r}: not a number") from None
-    if not math.isfinite(r) or r <= 0 or r > 1e4:
-        raise SloshModelError(f"{source}rpm={rpm!r}: spin rate must be finite, > 0 and < 10000 rpm")
-    return r * 2.0 * math.pi / 60.0
-
-
-def initial_state(sm: SloshModel, w: float, nutation_deg: float = 1.0,
+def initial_state(sm: SloshModel, *, w: float, nutation_deg: float = 1.0,
                   axes: StackAxes | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(q, v): stack at rest pose, spinning at ``w`` rad/s, with a transverse rate giving an initial
     nutation of ``nutation_deg`` degrees: tan(theta) = I_t w_t / (I_s w)."""
@@ -112,7 +104,7 @@ def initial_state(sm: SloshModel, w: float, nutation_deg: float = 1.0,
         raise SloshModelError(f"{sm.source}: nutation_deg={nutation_deg!r}: must be in [0, 90) degrees")
     i_t = float(axes.transverse @ axes.inertia @ axes.transverse)
     w_t = axes.i_spin * w * math.tan(math.radians(nutation_deg)) / i_t
-    return pin.neutral(sm.model), steady_spin_velocity(sm, axes, w, w_t)
+    return pin.neutral(sm.model), steady_spin_velocity(sm, axes, w=w, transverse_rate=w_t)
 
 
 def nutation_angle(h_body: np.ndarray, spin_axis: np.ndarray) -> float:
@@ -121,3 +113,29 @@ def nutation_angle(h_body: np.ndarray, spin_axis: np.ndarray) -> float:
     atan2 of cross and dot keeps full precision at small angles (arccos would not)."""
     c0, c1, c2 = cross3(spin_axis, h_body)
     return math.atan2(math.sqrt(c0 * c0 + c1 * c1 + c2 * c2), float(spin_axis @ h_body))
+
+
+def check_stable_spin(sm: SloshModel, axes: StackAxes) -> None:
+    """Spin about the intermediate principal axis is unstable without any slosh: refuse it."""
+    i1, i2 = axes.i_transverse
+    if min(i1, i2) < axes.i_spin < max(i1, i2):
+        raise SloshModelError(
+            f"{sm.source}: spin axis (principal moment {axes.i_spin:.6g} kg m^2) is the intermediate "
+            f"axis (others {i1:.6g}, {i2:.6g}): spin is unstable even without slosh, no slosh time "
+            "constant exists")
+
+
+#: The spin axis's moment and a transverse one closer than this (relative) are equal to rounding.
+DEGENERATE_RTOL = 1e-9
+
+
+def check_nutation_exists(sm: SloshModel, axes: StackAxes) -> None:
+    """Refuse a stack whose spin moment equals a transverse one (e.g. a sphere-like stack): its rigid
+    nutation frequency w |Is - IT| / IT is zero, there is no nutation mode and no time constant (the
+    linearisation would otherwise return a slosh mode's eigenvalue in its place)."""
+    for i_t in axes.i_transverse:
+        if abs(axes.i_spin - i_t) <= DEGENERATE_RTOL * max(i_t, axes.i_spin):
+            raise SloshModelError(
+                f"{sm.source}: spin moment {axes.i_spin:.9g} kg m^2 equals a transverse moment "
+                f"{i_t:.9g} kg m^2: the rigid stack has no nutation (frequency w |Is - IT| / IT = 0), "
+                "so there is no nutation time constant")

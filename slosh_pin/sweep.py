@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import functools
+import hashlib
 import itertools
 import math
 import os
@@ -19,8 +20,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from .errors import SloshModelError
+from .models import load
+from .steady import SteadySpin
+from .timeconst import time_constant_at
+from .units import check_rpm
 from .urdf import SloshModel
 
 AXES = "xyz"
@@ -93,7 +99,6 @@ def apply(sm: SloshModel, settings: list[tuple[Parameter, float]]) -> tuple[Slos
 
 def _load_cached(source: str):
     """Load once per process per file *content* (a file rewritten between sweeps is reloaded)."""
-    import hashlib
     try:
         digest = hashlib.sha256(Path(source).read_bytes()).hexdigest()
     except OSError:
@@ -103,17 +108,15 @@ def _load_cached(source: str):
 
 @functools.lru_cache(maxsize=16)
 def _load_by_digest(source: str, digest: str):
-    from . import load
     return load(source)
 
 
 def _point(source: str, settings: tuple, rpm: float, method: str, options: tuple) -> dict:
     """One sweep point in a worker: load (cached per process), apply settings, compute."""
-    from .timeconst import time_constant
     sm = _load_cached(source)
     params = [(parse_name(sm, n), v) for n, v in settings]
     sm, rpm_set = apply(sm, params)
-    r = time_constant(sm, rpm_set if rpm_set is not None else rpm, method, **dict(options))
+    r = time_constant_at(SteadySpin.from_rpm(sm, rpm_set if rpm_set is not None else rpm), method, **dict(options))
     return {"tau_s": r.tau_s, "frequency_rad_s": r.frequency_rad_s}
 
 
@@ -140,7 +143,6 @@ def sweep(sm: SloshModel, vary: dict[str, object], rpm: float = 60.0, method: st
         raise SloshModelError(f"method={method!r}: a sweep uses linear or simulate")
     if not 1 <= len(vary) <= 2:
         raise SloshModelError(f"vary: give one or two names, got {len(vary)}")
-    from .spin import check_rpm
     check_rpm(rpm, f"{sm.source}: ")
     grids = {}
     for name, values in vary.items():
@@ -173,7 +175,6 @@ def sweep(sm: SloshModel, vary: dict[str, object], rpm: float = 60.0, method: st
 
 def _is_plain(sm: SloshModel) -> bool:
     """True when the model is exactly its file (no in-memory overrides), so workers can reload it."""
-    from . import load
     try:
         return load(sm.source).slosh == sm.slosh
     except SloshModelError:
@@ -200,7 +201,7 @@ def _run(jobs, workers, dask, progress, reloadable, sm) -> list[dict]:
         jobs = [(s, tuple(sorted(dict(extra + list(st)).items())), r, m, o) for s, st, r, m, o in jobs]
     bar = None
     if progress:
-        from tqdm import tqdm
+        from tqdm import tqdm  # (optional progress bar: imported only when asked for)
         bar = tqdm(total=len(jobs), unit="point", desc="sweep", leave=False)
     try:
         if dask:
@@ -267,7 +268,6 @@ def _one_blas_thread() -> None:
     the default (one thread per core each) they fight over them, and the many-tank eigenproblems of a
     sweep slowed from 84 ms to 0.3-3.5 s a point (README, "Performance"). Dask's nanny does the same
     for its workers by default."""
-    from threadpoolctl import threadpool_limits
     threadpool_limits(1)
 
 
@@ -279,7 +279,7 @@ def _run_dask(jobs, address, bar, fn=None) -> list[dict]:
     """Run jobs on a Dask cluster, one task per point (``fn(*job)``, default :func:`_safe_point`)."""
     fn = fn or _safe_point
     try:
-        from distributed import Client, as_completed as dask_completed
+        from distributed import Client, as_completed as dask_completed  # (optional extra, heavy to import)
     except ImportError:
         raise SloshModelError("--dask needs the distributed extra: pip install 'slosh_pin[distributed]'") from None
     try:

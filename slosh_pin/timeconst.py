@@ -14,9 +14,9 @@ import numpy as np
 from .errors import SloshModelError
 from .fit import fit_time_constant
 from .history import History
-from .linear import linearize
-from .simulate import simulate
-from .spin import check_rpm, stack_axes
+from .simulate import simulate_spin
+from .spin import check_stable_spin
+from .steady import SteadySpin
 from .urdf import SloshModel
 
 METHODS = ("linear", "simulate")
@@ -34,16 +34,6 @@ class TimeConstant:
     tau_s: float
     frequency_rad_s: float
     detail: object = None
-
-
-def check_stable_spin(sm: SloshModel, axes) -> None:
-    """Spin about the intermediate principal axis is unstable without any slosh: refuse it."""
-    i1, i2 = axes.i_transverse
-    if min(i1, i2) < axes.i_spin < max(i1, i2):
-        raise SloshModelError(
-            f"{sm.source}: spin axis (principal moment {axes.i_spin:.6g} kg m^2) is the intermediate "
-            f"axis (others {i1:.6g}, {i2:.6g}): spin is unstable even without slosh, no slosh time "
-            "constant exists")
 
 
 def nutation_frequency(history: History) -> float:
@@ -69,23 +59,30 @@ def time_constant(sm: SloshModel, rpm: float = 60.0, method: str = "linear", nut
     Both methods work about the relative equilibrium :func:`slosh_pin.linear.linearize` settles on
     (README, "Spin stability") and both refuse, with a SloshModelError, what has no nutation time
     constant: spin about the intermediate axis, a stack with no nutation, or steady spin that a slosh
-    mode makes unstable. (``simulate`` itself runs such stacks: it only shows what happens.)
+    mode makes unstable (:meth:`slosh_pin.steady.SteadySpin.check_time_constant`). (``simulate``
+    itself runs such stacks: it only shows what happens.)
     """
-    w = check_rpm(rpm, f"{sm.source}: ")
-    axes = stack_axes(sm)
-    check_stable_spin(sm, axes)
+    return time_constant_at(SteadySpin.from_rpm(sm, rpm), method, nutation_deg, duration, **sim_options)
+
+
+def time_constant_at(spin: SteadySpin, method: str = "linear", nutation_deg: float = 1.0,
+                     duration: float = SIM_DURATION, **sim_options) -> TimeConstant:
+    """:func:`time_constant` of a :class:`~slosh_pin.steady.SteadySpin`: its linearisation is made once
+    and serves both the answer ("linear") and the check before a run ("simulate")."""
+    check_stable_spin(spin.sm, spin.axes)
+    if method not in METHODS:
+        raise SloshModelError(f"method={method!r}: choose one of {', '.join(METHODS)}")
+    lin = spin.check_time_constant()  # refuses what has no time constant, before any run
     if method == "linear":
-        lin = linearize(sm, w, axes)
-        return TimeConstant("linear", float(rpm), lin.tau_s, lin.frequency_rad_s, lin)
-    if method == "simulate":
-        linearize(sm, w, axes)  # refuses steady spin a slosh mode makes unstable: no time constant to fit
-        hist = simulate(sm, rpm, nutation_deg=nutation_deg, duration=duration, **sim_options)
-        fit = fit_time_constant(hist.t, hist.nutation)
-        return TimeConstant("simulate", float(rpm), fit.tau_s, nutation_frequency(hist), (fit, hist))
-    raise SloshModelError(f"method={method!r}: choose one of {', '.join(METHODS)}")
+        return TimeConstant("linear", spin.rpm, lin.tau_s, lin.frequency_rad_s, lin)
+    hist = simulate_spin(spin, nutation_deg=nutation_deg, duration=duration, **sim_options)
+    fit = fit_time_constant(hist.t, hist.nutation)
+    return TimeConstant("simulate", spin.rpm, fit.tau_s, nutation_frequency(hist), (fit, hist))
 
 
 def time_constants(sm: SloshModel, rpm: float = 60.0, method: str = "both", **options) -> list[TimeConstant]:
-    """:func:`time_constant` for "linear", "simulate" or "both" (a list, linear first)."""
+    """:func:`time_constant` for "linear", "simulate" or "both" (a list, linear first), about one
+    :class:`~slosh_pin.steady.SteadySpin`."""
+    spin = SteadySpin.from_rpm(sm, rpm)
     methods = METHODS if method == "both" else (method,)
-    return [time_constant(sm, rpm, m, **options) for m in methods]
+    return [time_constant_at(spin, m, **options) for m in methods]

@@ -38,7 +38,7 @@ from .budget import check_model
 from .errors import SloshModelError, finite_numbers
 from .springs import DEFAULT_LAW, SPRING_LAWS
 
-SLOSH_MODELS = ("pendulum", "slug")
+SLOSH_KINDS = ("pendulum", "slug")
 SUPPORTED_JOINTS = ("fixed", "floating")
 SLOSH_ATTRIBUTES = ("joint", "model", "stiffness", "damping", "spring")
 
@@ -58,12 +58,13 @@ MAX_ATTRIBUTE_CHARS = 4096
 class SloshJoint:
     """One slosh body's pivot: a spherical joint with a diagonal spring and damper (joint frame).
 
-    stiffness: N m/rad about x, y, z; damping: N m s/rad about x, y, z.
+    kind: "pendulum" or "slug" (the URDF's ``<slosh model=...>``); stiffness: N m/rad about x, y, z;
+    damping: N m s/rad about x, y, z; spring: its law's name in :data:`slosh_pin.springs.SPRING_LAWS`.
     idx_q / idx_v: where the joint's quaternion (x, y, z, w) and angular rate live in q and v.
     """
 
     name: str
-    model: str
+    kind: str
     joint_id: int
     idx_q: int
     idx_v: int
@@ -127,7 +128,7 @@ class SloshModel:
             p = params.get(j.name, {})
             k = _triple(p["stiffness"], self.source, f"{j.name}.stiffness") if "stiffness" in p else j.stiffness
             c = _triple(p["damping"], self.source, f"{j.name}.damping") if "damping" in p else j.damping
-            new.append(SloshJoint(j.name, j.model, j.joint_id, j.idx_q, j.idx_v, k, c, j.spring))
+            new.append(SloshJoint(j.name, j.kind, j.joint_id, j.idx_q, j.idx_v, k, c, j.spring))
         return SloshModel(self.name, self.source, self.model, tuple(new), self.link_names)
 
 
@@ -292,9 +293,9 @@ def _parse_slosh(s, joints: dict, source: str):
             f"{source}: <slosh joint={jn!r}>: joint type is {joints[jn].get('type')!r}, "
             "a slosh joint must be 'floating'")
     kind = s.get("model")
-    if kind not in SLOSH_MODELS:
+    if kind not in SLOSH_KINDS:
         raise SloshModelError(
-            f"{source}: <slosh joint={jn!r}> model={kind!r}: must be one of {SLOSH_MODELS}")
+            f"{source}: <slosh joint={jn!r}> model={kind!r}: must be one of {SLOSH_KINDS}")
     k = _triple(s.get("stiffness", "0"), source, f"<slosh joint={jn!r}> stiffness")
     if s.get("damping") is None:
         raise SloshModelError(f"{source}: <slosh joint={jn!r}>: damping is required (N m s/rad)")
@@ -419,7 +420,7 @@ def load_urdf(path: str | Path, name: str | None = None) -> SloshModel:
     sm = SloshModel(model.name, source, model, tuple(slosh_joints), tuple(link_order))
     _check_moving_bodies(sm, body_of_joint)
     for sj in sm.slosh:
-        if sj.model == "slug":
+        if sj.kind == "slug":
             _check_slug(sm, sj)
     return sm
 

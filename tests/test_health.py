@@ -18,6 +18,7 @@ import pytest
 import slosh_pin as sp
 from slosh_pin.integrate import RKMK
 from slosh_pin.simulate import STEP_FACTOR, default_step
+from slosh_pin.steady import SteadySpin
 
 W = 2 * np.pi
 # the module (slosh_pin.simulate is also the name of the function the package exports)
@@ -101,7 +102,7 @@ def test_quaternion_norm_drift_detected(triana_pendulum, monkeypatch):
         q[7:11] *= 1 + 1e-6
         return q, v
     monkeypatch.setattr(RKMK, "step", _faulty_step(40, fault))
-    dt = default_step(triana_pendulum, W)
+    dt = default_step(SteadySpin(triana_pendulum, w=W))
     msg = stopped(lambda: sp.simulate(triana_pendulum, 60, duration=10.0))
     t, k = when(msg)
     every = round(2 * np.pi / W / 8 / dt)
@@ -147,16 +148,16 @@ def test_step_from_the_fastest_mode(triana_pendulum, integrator):
     stiff = triana_pendulum.with_params(tank_pivot_stiffness=(547.4, 547.4, 0.0))
     for sm in (triana_pendulum, stiff):
         rate = sp.linearize(sm, 60).fastest_rate
-        assert default_step(sm, W, integrator) * rate == pytest.approx(STEP_FACTOR[integrator], rel=1e-12)
+        assert default_step(SteadySpin(sm, w=W), integrator) * rate == pytest.approx(STEP_FACTOR[integrator], rel=1e-12)
     assert sp.linearize(stiff, 60).fastest_rate > 2 * sp.linearize(triana_pendulum, 60).fastest_rate
-    assert default_step(stiff, W, integrator) < default_step(triana_pendulum, W, integrator) / 2
+    assert default_step(SteadySpin(stiff, w=W), integrator) < default_step(SteadySpin(triana_pendulum, w=W), integrator) / 2
 
 
 def test_step_override(triana_slug):
     h = sp.simulate(triana_slug, 60, duration=2.0, dt=0.01)
     assert h.dt == 0.01 and h.t[-1] == pytest.approx(2.0)
     assert np.diff(h.t)[:-1] == pytest.approx(np.full(len(h.t) - 2, 0.13))  # 1/8 spin, in whole steps
-    assert sp.simulate(triana_slug, 60, duration=2.0).dt == pytest.approx(default_step(triana_slug, W), rel=1e-12)
+    assert sp.simulate(triana_slug, 60, duration=2.0).dt == pytest.approx(default_step(SteadySpin(triana_slug, w=W)), rel=1e-12)
 
 
 # --- reproducibility ------------------------------------------------------------------------------
@@ -236,7 +237,7 @@ def test_spring_cut_named_when_it_is_the_cause(triana_pendulum):
     sm = triana_pendulum.with_params(tank_pivot_damping=0.0)
     q0 = pin.neutral(sm.model)
     q0[7:11] = pin.Quaternion(pin.exp3(np.radians([15.0, 0, 0])) @ pin.exp3(np.radians([0, 0, 170.0]))).coeffs()
-    v0 = steady_spin_velocity(sm, stack_axes(sm), W)
+    v0 = steady_spin_velocity(sm, stack_axes(sm), w=W)
     v0[6:9] = [0, 0, 3.0]  # swirling at 3 rad/s
     for dt in (None, 0.005):
         with pytest.raises(sp.SloshModelError) as e:
@@ -258,7 +259,7 @@ def test_same_swirl_with_the_euler_spring_conserves_energy(tmp_path):
     sm = sp.load(path).with_params(tank_pivot_damping=0.0)
     q0 = pin.neutral(sm.model)
     q0[7:11] = pin.Quaternion(pin.exp3(np.radians([15.0, 0, 0])) @ pin.exp3(np.radians([0, 0, 170.0]))).coeffs()
-    v0 = steady_spin_velocity(sm, stack_axes(sm), W)
+    v0 = steady_spin_velocity(sm, stack_axes(sm), w=W)
     v0[6:9] = [0, 0, 3.0]
     h = sp.simulate(sm, 60, duration=20.0, q0=q0, v0=v0, stop_growth=None, samples_per_spin=64,
                     dt=0.02)  # fine enough to sample the pass within 1 deg of the wrap

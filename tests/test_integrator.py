@@ -9,11 +9,12 @@ from slosh_pin.dynamics import Dynamics
 from slosh_pin.integrate import rkmk_step, tableau
 from slosh_pin.simulate import default_step
 from slosh_pin.spin import initial_state
+from slosh_pin.steady import SteadySpin
 
 
 def _final_state(sm, integrator, h, t_end=20.0):
     dyn = Dynamics(sm)
-    q, v = initial_state(sm, 2 * np.pi, 5.0)
+    q, v = initial_state(sm, w=2 * np.pi, nutation_deg=5.0)
     v = v.copy()
     v[6:9] = [0.3, -0.2, 0.5]   # excite the pendulum too
     tab = tableau(integrator)
@@ -43,7 +44,7 @@ def test_quaternions_stay_unit(triana_pendulum):
 
 def test_default_step_gives_step_independent_tau(triana_pendulum):
     """Halving the default step changes the fitted tau by < 0.01%."""
-    h0 = default_step(triana_pendulum, 2 * np.pi)
+    h0 = default_step(SteadySpin(triana_pendulum, w=2 * np.pi))
     taus = [sp.time_constant(triana_pendulum, 60, "simulate", duration=200.0, dt=h).tau_s
             for h in (h0, h0 / 2)]
     assert taus[0] == pytest.approx(taus[1], rel=1e-4)
@@ -62,7 +63,7 @@ def test_first_order_scheme_would_be_wrong(triana_pendulum):
     euler = Tableau(np.zeros((1, 1)), np.ones(1), np.zeros(1), 1)
     dyn = Dynamics(sm)
     axis = stack_axes(sm).spin
-    q, v = initial_state(sm, 2 * np.pi, 1.0)
+    q, v = initial_state(sm, w=2 * np.pi, nutation_deg=1.0)
     t, nut = [], []
     for k in range(int(20 / h)):
         q, v = rkmk_step(sm.model, dyn.acceleration, q, v, h, euler)

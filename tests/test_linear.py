@@ -36,7 +36,7 @@ def _fd_matrix(sm, q0, v0, eps=1e-6):
 def test_state_matrix_matches_finite_differences(name):
     sm = sp.load(name)
     q0 = pin.neutral(sm.model)
-    v0 = steady_spin_velocity(sm, stack_axes(sm), 2 * np.pi)
+    v0 = steady_spin_velocity(sm, stack_axes(sm), w=2 * np.pi)
     a = state_matrix(sm, q0, v0)
     fd = _fd_matrix(sm, q0, v0)
     assert np.abs(a - fd).max() < 1e-6 * max(1.0, np.abs(a).max())
@@ -47,7 +47,7 @@ def test_pivot_jacobian_away_from_neutral(triana_pendulum):
     sm = triana_pendulum
     q0 = pin.neutral(sm.model)
     q0[7:11] = pin.Quaternion(pin.exp3(np.array([0.2, -0.1, 0.3]))).coeffs()
-    v0 = steady_spin_velocity(sm, stack_axes(sm), 2 * np.pi)
+    v0 = steady_spin_velocity(sm, stack_axes(sm), w=2 * np.pi)
     v0[6:9] = [0.1, 0.2, -0.3]
     a = state_matrix(sm, q0, v0)
     fd = _fd_matrix(sm, q0, v0)

@@ -295,7 +295,7 @@ def test_same_initial_state_same_history(mujoco, stacks):
     """Triana slug from slosh_pin's own initial state: both engines' simulate-and-fit give the same tau
     (to 1e-4: two integrators of the same ODE) and the same nutation at the end."""
     sm = stacks["triana_slug"]
-    q0, v0 = initial_state(sm, W, 1.0)
+    q0, v0 = initial_state(sm, w=W, nutation_deg=1.0)
     hist = sp.simulate(sm, RPM, duration=DURATION, stop_growth=None)
     ours = sp.fit_time_constant(hist.t, hist.nutation)
     dt = hist.dt / 8  # MuJoCo's step divides slosh_pin's: both runs end at the same instant

@@ -182,7 +182,7 @@ def test_lean_stepper_equals_reference_step(which, three_tanks):
     nutating stack."""
     sm = sp.load("triana_pendulum") if which == "triana_pendulum" else three_tanks
     w = 2 * np.pi
-    q0, v0 = initial_state(sm, w, 5.0)
+    q0, v0 = initial_state(sm, w=w, nutation_deg=5.0)
     v0[6:] += 0.3  # the slosh bodies moving too
     h, tab = 0.05, tableau("rk8")
     lean = RKMK(sm.model, Dynamics(sm).acceleration, h, tab, LieChart(sm.model))

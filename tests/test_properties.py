@@ -36,6 +36,7 @@ from slosh_pin import builder
 from slosh_pin.equilibrium import relative_equilibrium
 from slosh_pin.so3 import euler_xyz, joint_rotation
 from slosh_pin.simulate import default_step
+from slosh_pin.steady import SteadySpin
 
 PROFILE = os.environ.get("HYPOTHESIS_PROFILE", "quick")
 DEEP = PROFILE == "deep"
@@ -217,7 +218,7 @@ def _run(sm, rpm):
       run, and the property is then checked at a 16x smaller step.
     """
     for refine in (1, 16):
-        dt = None if refine == 1 else default_step(sm, rpm * math.pi / 30) / refine
+        dt = None if refine == 1 else default_step(SteadySpin(sm, w=rpm * math.pi / 30)) / refine
         try:
             h = sp.simulate(sm, rpm, nutation_deg=3.0, duration=20.0, stop_growth=None, dt=dt)
             break
@@ -261,7 +262,7 @@ def _assert_conserved(sm, rpm, h, damped: bool):
         return
     event("default step above the limits: checked convergence at dt / 4")
     h4 = sp.simulate(sm, rpm, nutation_deg=3.0, duration=20.0, stop_growth=None,
-                     dt=default_step(sm, rpm * math.pi / 30) / 4)
+                     dt=default_step(SteadySpin(sm, w=rpm * math.pi / 30)) / 4)
     v4 = _violations(h4, damped)
     note(f"dt / 4: {v4}")
     for k, x in over.items():
@@ -294,7 +295,7 @@ def test_prolate_grows_oblate_decays(case):
     about the major one."""
     sm, rpm, shape = case
     lin, _ = _stable(sm, rpm)
-    ax = relative_equilibrium(sm, lin.w).axes
+    ax = relative_equilibrium(sm, w=lin.w).axes
     assert ax.prolate if shape == "prolate" else ax.oblate
     note(f"participation {lin.participation:.4f}")
     assert lin.participation > 0.5

@@ -46,10 +46,10 @@ def test_critical_stiffness_closed_form(triana_pendulum):
     k_c = critical_stiffness(W)
     assert k_c == pytest.approx(9.8779, abs=1e-3)
     # the engine's curvature of V_w (finite differences of Pinocchio's RNEA) with the tilt spring off
-    curv = potential_curvature(with_k(triana_pendulum, 0.0), W)
+    curv = potential_curvature(with_k(triana_pendulum, 0.0), w=W)
     assert curv[:2] == pytest.approx([-k_c, -k_c], rel=1e-6) and abs(curv[2]) < 1e-6 * k_c
     above = with_k(triana_pendulum, k_c * 1.001)
-    assert escape_saddle(above, W, relative_equilibrium(above, W)) == []
+    assert escape_saddle(above, relative_equilibrium(above, w=W)) == []
     lin = sp.linearize(above, 60)
     assert not lin.equilibrium.deflected and lin.unstable_modes.size == 0
     angles = []
@@ -70,14 +70,14 @@ def test_tipped_pendulum_settles_where_escape_says(triana_pendulum):
     the momentum is conserved, so the spin slows): angle to 0.005 deg, |H| = I_spin w to 1e-4."""
     sm = with_k(triana_pendulum, 5.0)
     q0 = pin.neutral(sm.model)
-    v0 = steady_spin_velocity(sm, stack_axes(sm), W)
+    v0 = steady_spin_velocity(sm, stack_axes(sm), w=W)
     v0[6] += 1e-3
     h = sp.simulate(sm, 60, duration=150.0, q0=q0, v0=v0, stop_growth=None)
     late = h.t > 100.0
     angle = np.degrees(np.linalg.norm(h.joint_angles[late, 0], axis=1))
     w_end = float(h.spin_rate[late].mean())
     assert w_end < W * (1 - 1e-4)
-    eq = escape_saddle(sm, w_end, relative_equilibrium(sm, w_end))[0]
+    eq = escape_saddle(sm, relative_equilibrium(sm, w=w_end))[0]
     assert eq.deflection_deg[0] == pytest.approx(53.64, abs=0.01)
     assert angle.mean() == pytest.approx(eq.deflection_deg[0], abs=0.005)
     assert np.linalg.norm(h.momentum[-1]) == pytest.approx(eq.axes.i_spin * w_end, rel=1e-4)
@@ -105,7 +105,7 @@ def test_growing_slosh_mode_is_refused(triana_pendulum, monkeypatch):
         msg = str(e.value)
         assert "unstable in a slosh mode" in msg and "mostly joint 'tank_pivot'" in msg
         assert "eigenvalue 0.4773+0.5014j" in msg and "no nutation time constant" in msg
-    lin = linear.linearize(sm, W, refuse_unstable=False)
+    lin = linear.linearize(sm, w=W, refuse_unstable=False)
     assert lin.unstable_modes.size == 2  # the tipping mode and its conjugate
 
 
@@ -153,10 +153,10 @@ def test_mirror_poses_give_the_worst_case(tmp_path):
              Pendulum("radial", "side", (0.8, 0, builder.TRIANA_CM_Z), (0.3, 0, 0), 60.0, (0.01, 0.01, 0.35),
                       (3.0, 3.0, 0.0), (4.569,) * 3)]
     sm = _urdf(tmp_path, "mirror", tanks)
-    eq = relative_equilibrium(sm, W)
-    poses = escape_saddle(sm, W, eq)
+    eq = relative_equilibrium(sm, w=W)
+    poses = escape_saddle(sm, eq)
     assert len(poses) == 2
-    taus = sorted(linear._linearize_at(sm, p, sp.dynamics.Dynamics(sm)).tau_s for p in poses)
+    taus = sorted(linear.linearize_at(sm, p, sp.dynamics.Dynamics(sm)).tau_s for p in poses)
     assert taus[1] / taus[0] > 1.01  # the two really differ
     assert sp.linearize(sm, 60).tau_s == pytest.approx(taus[0], rel=1e-8)
 
@@ -168,7 +168,7 @@ def test_tipping_with_a_near_zero_spin_inertia(tmp_path):
     path = tmp_path / "tiny_spin.urdf"
     path.write_text(builder.triana_pendulum(pendulum_spin=1e-9))
     sm = with_k(sp.load(path), 5.0)
-    a, b = sp.linearize(sm, 60), linear.linearize(sm, W)
+    a, b = sp.linearize(sm, 60), linear.linearize(sm, w=W)
     assert a.equilibrium.deflection_deg[0] == pytest.approx(73.42, abs=0.01)
     assert a.equilibrium.deflection_deg[0] == pytest.approx(b.equilibrium.deflection_deg[0], abs=1e-6)
     assert a.tau_s == pytest.approx(b.tau_s, rel=1e-6)
@@ -186,7 +186,7 @@ def test_tipping_of_a_tiny_pendulum(tmp_path):
         tanks = [Pendulum("axial", "bob", (0, 0, z), (0, 0, -builder.TRIANA_L2), m, (0.01 * f, 0.01 * f, 0.35 * f),
                           (5.0, 5.0, 0.0), (4.569 * f,) * 3)]
         sm = _urdf(tmp_path, f"tiny{len(angles)}", tanks)
-        k_c = -potential_curvature(sm.with_params(axial_stiffness=(0.0, 0.0, 0.0)), W).min()
+        k_c = -potential_curvature(sm.with_params(axial_stiffness=(0.0, 0.0, 0.0)), w=W).min()
         lin = sp.linearize(sm.with_params(axial_stiffness=(k_c / 2, k_c / 2, 0.0)), 60)
         angles.append(float(lin.equilibrium.deflection_deg[0]))
     assert angles == pytest.approx([54.3019] * 3, abs=1e-3)
@@ -213,7 +213,7 @@ def test_readme_tipping_numbers(triana_pendulum):
     reviewer: 89.788); tipping at k = 5 raises I_spin by 2.8e-4, the spin-rate shift of a conserved H."""
     w100 = 100 * 2 * math.pi / 60
     assert critical_stiffness(w100) == pytest.approx(27.44, abs=0.01)
-    curv = potential_curvature(with_k(triana_pendulum, 0.0), w100)
+    curv = potential_curvature(with_k(triana_pendulum, 0.0), w=w100)
     assert curv[0] == pytest.approx(-critical_stiffness(w100), rel=1e-6)
     free = sp.linearize(with_k(triana_pendulum, 0.0), 60).equilibrium
     assert free.deflection_deg[0] == pytest.approx(89.788, abs=0.005)

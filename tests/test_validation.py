@@ -366,7 +366,7 @@ def test_symmetric_pair_swings_out_to_the_analytic_angle(tmp_path):
     tanks = [_pendulum("p1", (r, 0, 1.0), (0, 0, -length), k, 2.0, m, (it, it, ia)),
              _pendulum("p2", (-r, 0, 1.0), (0, 0, -length), k, 2.0, m, (it, it, ia))]
     sm = _stack(tmp_path, tanks)
-    eq = relative_equilibrium(sm, W)
+    eq = relative_equilibrium(sm, w=W)
     f = lambda p: k * p - W**2 * (m * (r + length * math.sin(p)) * length * math.cos(p)
                                   + (it - ia) * math.sin(p) * math.cos(p))
     phi = brentq(f, 1e-6, math.pi / 2, xtol=1e-15)
@@ -388,7 +388,7 @@ def lopsided(tmp_path_factory):
 def test_lopsided_equilibrium_is_steady_in_the_full_dynamics(lopsided):
     """Started at the pose Newton finds, spinning about the deflected stack's principal axis with no
     nutation, the full nonlinear simulation stays put; started at the neutral pose it does not."""
-    eq = relative_equilibrium(lopsided, W)
+    eq = relative_equilibrium(lopsided, w=W)
     assert eq.deflected and eq.deflection_deg[0] > 60
     tilt = math.degrees(math.acos(eq.axes.spin[2]))
     assert 0.05 < tilt < 1.0  # the principal axis really is re-derived
@@ -399,7 +399,7 @@ def test_lopsided_equilibrium_is_steady_in_the_full_dynamics(lopsided):
     assert h.nutation.max() < 1e-8
     # the same stack started from its neutral pose swings by tens of degrees
     q0 = pin.neutral(lopsided.model)
-    v0 = sp.spin.steady_spin_velocity(lopsided, sp.stack_axes(lopsided), W)
+    v0 = sp.spin.steady_spin_velocity(lopsided, sp.stack_axes(lopsided), w=W)
     h = sp.simulate(lopsided, 60, duration=5.0, stop_growth=None, q0=q0, v0=v0)
     assert np.degrees(np.linalg.norm(h.joint_angles[:, 0], axis=1)).max() > 60
 
@@ -421,13 +421,13 @@ def test_radial_pendulum_needs_no_search(tmp_path):
     bob = (0.05, 0.0, 0.0)  # a point mass with a moment about its arm (x)
     tanks = [_pendulum("p1", (0.8, 0, zc), (0.15, 0, 0), inertia=bob),
              _pendulum("p2", (-0.8, 0, zc), (-0.15, 0, 0), inertia=bob)]
-    eq = relative_equilibrium(_stack(tmp_path, tanks), W)
+    eq = relative_equilibrium(_stack(tmp_path, tanks), w=W)
     assert not eq.deflected and eq.residual < 1e-12
 
 
 def test_bundled_models_are_at_their_neutral_pose():
     for name in sp.models.names():
-        eq = relative_equilibrium(sp.load(name), W)
+        eq = relative_equilibrium(sp.load(name), w=W)
         assert not eq.deflected, name
 
 

@@ -15,6 +15,8 @@ import numpy as np
 
 from .. import files
 from ..errors import SloshModelError
+from ..simulate import default_step, simulate_spin
+from ..steady import SteadySpin
 
 #: Samples recorded per spin period when the viewer runs the simulation itself.
 SAMPLES_PER_SPIN = 8
@@ -56,12 +58,11 @@ def add_arguments(p) -> None:
                         "default 1)")
 
 
-def default_duration(sm, w: float) -> float:
+def default_duration(spin: SteadySpin) -> float:
     """DURATION_TAUS linear time constants (s), clipped to DURATION_RANGE; the range's low end when the
     linearisation has no nutation time constant."""
-    from ..linear import linearize
     try:
-        tau = abs(float(linearize(sm, w).tau_s))
+        tau = abs(float(spin.linearize().tau_s))
     except SloshModelError:
         return DURATION_RANGE[0]
     if not math.isfinite(tau):
@@ -85,17 +86,15 @@ def simulate_for_view(sm, rpm: float, nutation_deg: float, duration: float | Non
                       progress: bool = False):
     """Simulate with samples exactly SAMPLES_PER_SPIN per spin period (the integrator step is the
     default step shortened to divide the period), so strobe frames are true states."""
-    from ..simulate import default_step, simulate
-    from ..spin import check_rpm
-    w = check_rpm(rpm, f"{sm.source}: ")
-    period = 2.0 * math.pi / w
-    h = default_step(sm, w)
+    spin = SteadySpin.from_rpm(sm, rpm)
+    period = 2.0 * math.pi / spin.w
+    h = default_step(spin)
     n = SAMPLES_PER_SPIN * int(math.ceil(period / (SAMPLES_PER_SPIN * h)))
     if duration is None:
-        duration = default_duration(sm, w)
+        duration = default_duration(spin)
     check_steps(duration, period / n)
-    return simulate(sm, rpm, nutation_deg=nutation_deg, duration=duration, dt=period / n,
-                    samples_per_spin=SAMPLES_PER_SPIN, stop_growth=None, progress=progress)
+    return simulate_spin(spin, nutation_deg=nutation_deg, duration=duration, dt=period / n,
+                         samples_per_spin=SAMPLES_PER_SPIN, stop_growth=None, progress=progress)
 
 
 def load_history(path: str, duration: float | None):

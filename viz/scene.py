@@ -144,7 +144,7 @@ def visual_model(sm: SloshModel, mesh_dirs=()) -> pin.GeometryModel:
         elif jid in slosh_by_joint and frame.placement.isIdentity():
             sj = slosh_by_joint[jid]
             body = model.inertias[jid]
-            if sj.model == "slug":
+            if sj.kind == "slug":
                 r = math.sqrt(2.5 * float(np.trace(body.inertia)) / 3.0 / body.mass)
                 geom.addGeometryObject(_geometry_object(f"{link}_default", jid, fid, pin.SE3.Identity(),
                                                         coal.Sphere(r), SLOSH_RGBA))
@@ -171,7 +171,7 @@ def visual_model(sm: SloshModel, mesh_dirs=()) -> pin.GeometryModel:
                 coal.Sphere(r), TANK_RGBA))
     for sj in sm.slosh:  # pendulum arms: pivot to CM, body-fixed in the pendulum
         lever = model.inertias[sj.joint_id].lever
-        if sj.model == "pendulum" and np.linalg.norm(lever) > 1e-9:
+        if sj.kind == "pendulum" and np.linalg.norm(lever) > 1e-9:
             fid = _body_frame(sm, sj.joint_id)
             geom.addGeometryObject(_cylinder_between(f"{sj.name}_arm", sj.joint_id, fid, np.zeros(3),
                                                      lever, 0.08 * np.linalg.norm(lever), ARM_RGBA))
@@ -334,7 +334,7 @@ class Stage:
         self.pendulums = []
         for sj in sm.slosh:
             lever = np.asarray(sm.model.inertias[sj.joint_id].lever)
-            if sj.model == "pendulum" and np.linalg.norm(lever) > 1e-12:
+            if sj.kind == "pendulum" and np.linalg.norm(lever) > 1e-12:
                 self.pendulums.append((sj, lever / np.linalg.norm(lever)))
 
     def check_history(self, hist: History) -> None:

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import argparse
 
-from .. import load
+from ..models import load
 from ..errors import SloshModelError
 
 UNITS = ("Units: SI (kg, m, s, rad, N m); spin rate in rpm; stiffness N m/rad, damping N m s/rad; "

@@ -5,8 +5,7 @@ import json
 import math
 import sys
 
-from ..linear import linearize
-from ..spin import check_rpm
+from ..steady import SteadySpin
 from ..timeconst import SIM_DURATION, time_constants
 from .common import UNITS, add_model_options, model_from_args
 
@@ -26,7 +25,7 @@ def run(args) -> int:
             "progress": not args.json and sys.stderr.isatty()}
     res = time_constants(sm, args.rpm, args.method, **opts)
     # both methods work about the same relative equilibrium: say so when it is not the neutral pose
-    lin = next((r.detail for r in res if r.method == "linear"), None) or linearize(sm, check_rpm(args.rpm))
+    lin = next((r.detail for r in res if r.method == "linear"), None) or SteadySpin.from_rpm(sm, args.rpm).linearize()
     eq = lin.equilibrium
     deflection = {j.name: float(d) for j, d in zip(sm.slosh, eq.deflection_deg)} if eq.deflected else {}
     if args.json:

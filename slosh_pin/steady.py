@@ -1,0 +1,115 @@
+"""Steady spin of one model at one spin rate, built once: :class:`SteadySpin`.
+
+It holds what every layer above needs about steady spin at ``w`` rad/s and computes each piece once:
+the stack's axes at the neutral pose, one :class:`~slosh_pin.dynamics.Dynamics`, the relative
+equilibrium (:mod:`slosh_pin.equilibrium`), the linearisation about where the stack settles
+(:mod:`slosh_pin.linear`, including a tip-over to an off-axis pose), and the checks that decide
+whether a nutation time constant exists at all (:meth:`SteadySpin.check_time_constant`).
+:mod:`slosh_pin.simulate`, :mod:`slosh_pin.timeconst` and the studies take a SteadySpin instead of
+rebuilding these; the public functions (``slosh_pin.time_constant(sm, rpm=...)``...) make one from rpm.
+
+Failures are kept too: a model with no equilibrium, or no nutation mode, raises the same
+:class:`~slosh_pin.errors.SloshModelError` at every use, without recomputing.
+"""
+from __future__ import annotations
+
+import math
+from functools import cached_property
+
+import numpy as np
+
+from .dynamics import Dynamics
+from .equilibrium import RelativeEquilibrium, relative_equilibrium
+from .errors import SloshModelError
+from .linear import LinearResult, refuse_unstable_spin, settle
+from .spin import StackAxes, check_stable_spin, stack_axes
+from .units import check_rpm, rad_s_to_rpm
+from .urdf import SloshModel
+
+
+class _Outcome:
+    """A value, or the SloshModelError computing it raised (kept, and raised again at each use)."""
+
+    def __init__(self, make):
+        try:
+            self.value, self.error = make(), None
+        except SloshModelError as e:
+            self.value, self.error = None, e
+
+    def get(self):
+        if self.error is not None:
+            raise self.error
+        return self.value
+
+
+class SteadySpin:
+    """Steady spin of ``sm`` at ``w`` rad/s (keyword-only; :meth:`from_rpm` for rpm).
+
+    sm, w (rad/s), rpm; axes: :class:`~slosh_pin.spin.StackAxes` at the neutral pose; dynamics: the
+    one :class:`~slosh_pin.dynamics.Dynamics` of ``sm``; :attr:`equilibrium`, :meth:`linearize`,
+    :meth:`initial_state`, :meth:`check_time_constant`: computed on first use, then kept."""
+
+    def __init__(self, sm: SloshModel, *, w: float, rpm: float | None = None):
+        try:
+            self.w = float(w)
+        except (TypeError, ValueError):
+            raise SloshModelError(f"{sm.source}: w={w!r}: not a number") from None
+        if not (math.isfinite(self.w) and self.w > 0):
+            raise SloshModelError(f"{sm.source}: w={w!r}: spin rate must be finite and > 0 rad/s")
+        self.sm = sm
+        self.rpm = rad_s_to_rpm(w) if rpm is None else float(rpm)
+
+    @classmethod
+    def from_rpm(cls, sm: SloshModel, rpm: float) -> "SteadySpin":
+        """The user-facing edge: ``rpm`` validated (finite, > 0, < 10000) and converted once."""
+        return cls(sm, w=check_rpm(rpm, f"{sm.source}: "), rpm=float(rpm))
+
+    def __repr__(self) -> str:
+        return f"SteadySpin({self.sm.name!r}, w={self.w:.6g} rad/s = {self.rpm:.6g} rpm)"
+
+    @cached_property
+    def axes(self) -> StackAxes:
+        return stack_axes(self.sm)
+
+    @cached_property
+    def dynamics(self) -> Dynamics:
+        return Dynamics(self.sm)
+
+    @cached_property
+    def _found(self) -> _Outcome:
+        """The relative equilibrium nearest the neutral pose."""
+        return _Outcome(lambda: relative_equilibrium(self.sm, w=self.w, axes=self.axes, dyn=self.dynamics))
+
+    @cached_property
+    def _settled(self) -> _Outcome:
+        """(linearisation where the stack settles, the error when it tips to nowhere the model holds)."""
+        return _Outcome(lambda: settle(self.sm, self._found.get(), self.dynamics))
+
+    @property
+    def equilibrium(self) -> RelativeEquilibrium:
+        """The relative equilibrium steady spin settles on: the linearisation's (off-axis when a slosh
+        body tips over), or, when there is no linearisation (e.g. no nutation mode), the one nearest
+        the neutral pose. SloshModelError when Newton finds none."""
+        if self._settled.error is None:
+            return self._settled.value[0].equilibrium
+        return self._found.get()
+
+    def linearize(self, refuse_unstable: bool = True) -> LinearResult:
+        """The linearisation about :attr:`equilibrium` (:func:`slosh_pin.linear.settle`). With
+        ``refuse_unstable`` (default) a mode other than the nutation that grows raises SloshModelError;
+        without, it is in ``LinearResult.unstable_modes``."""
+        lin, escape_error = self._settled.get()
+        if refuse_unstable:
+            refuse_unstable_spin(self.sm, lin, escape_error)
+        return lin
+
+    def check_time_constant(self) -> LinearResult:
+        """The checks that decide whether a nutation time constant exists, in order: spin not about
+        the intermediate axis, a nutation mode, no slosh mode growing beside it. Returns the
+        linearisation; SloshModelError saying which check failed."""
+        check_stable_spin(self.sm, self.axes)
+        return self.linearize(refuse_unstable=True)
+
+    def initial_state(self, nutation_deg: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+        """(q, v): the equilibrium pose spinning at w with ``nutation_deg`` of nutation."""
+        return self.equilibrium.initial_state(self.sm, nutation_deg)
