@@ -1,6 +1,7 @@
 """The registry of bundled models (``urdf/`` in the source tree, ``slosh_pin.bundled`` when installed)."""
 from __future__ import annotations
 
+import os
 from importlib import resources
 from pathlib import Path
 
@@ -26,9 +27,10 @@ def path(name: str) -> Path:
 
 
 def resolve(name_or_path: str | Path) -> Path:
-    """A URDF path, or a bundled model's name, -> a path (SloshModelError when neither)."""
+    """A URDF path, or a bundled model's name, -> a path (SloshModelError when neither). Anything
+    path-like (a slash, any suffix such as a mistyped ``.urd``, or an existing path) is a file."""
     p = Path(name_or_path)
-    if p.suffix == ".urdf" or p.exists() or "/" in str(name_or_path):
+    if p.suffix or p.exists() or "/" in str(name_or_path) or os.sep in str(name_or_path):
         if not p.is_file():
             raise SloshModelError(f"{name_or_path}: no such file")
         return p

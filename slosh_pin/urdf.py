@@ -274,7 +274,21 @@ def _read_root(path: str | Path) -> tuple[ET.Element, str]:
     if root.tag != "robot":
         raise SloshModelError(f"{source}: not URDF: root element is <{root.tag}>, expected <robot>")
     _check_lengths(root, source)
+    _check_slosh_placement(root, source)
     return root, source
+
+
+def _check_slosh_placement(root: ET.Element, source: str) -> None:
+    """A ``<slosh>`` anywhere but directly under ``<robot>`` (e.g. inside its ``<joint>``) would be
+    ignored: name it and where it belongs."""
+    for parent in root.iter():
+        for child in parent:
+            if child.tag == "slosh" and parent is not root:
+                what = f"<slosh joint={child.get('joint')!r}>" if child.get("joint") else "<slosh>"
+                where = f"<{parent.tag} name={parent.get('name')!r}>" if parent.get("name") else f"<{parent.tag}>"
+                raise SloshModelError(
+                    f"{source}: {what} is inside {where}: a <slosh> element belongs at the top level, "
+                    "directly under <robot> (beside the <link> and <joint> elements)")
 
 
 def _parse_slosh(s, joints: dict, source: str):

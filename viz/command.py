@@ -17,6 +17,7 @@ from .. import files
 from ..errors import SloshModelError
 from ..simulate import default_step, simulate_spin
 from ..steady import SteadySpin
+from .scene import MAX_DISPLAY_NUTATION_DEG
 
 #: Samples recorded per spin period when the viewer runs the simulation itself.
 SAMPLES_PER_SPIN = 8
@@ -27,6 +28,9 @@ DURATION_RANGE = (60.0, 3000.0)
 #: bundled models on the 2-core reference machine, rk8): 1e6 steps take about 8 minutes.
 MAX_VIEW_STEPS = 1_000_000
 STEP_SECONDS = 5e-4
+#: What an omitted --duration means (for the help).
+DURATION_HELP = (f"{DURATION_TAUS:g} linear time constants, clipped to {DURATION_RANGE[0]:g}-{DURATION_RANGE[1]:g} s, "
+                 "shortened if --exaggerate would take the cone out of range")
 
 
 def add_arguments(p) -> None:
@@ -54,8 +58,8 @@ def add_arguments(p) -> None:
     a.add_argument("--strobe", action="store_true",
                    help="one frame per spin period: the spin looks frozen and the cone is readable")
     a.add_argument("--exaggerate", type=float, default=1.0, metavar="N",
-                   help="magnify the nutation angle and pendulum swing N times on screen (labelled; "
-                        "default 1)")
+                   help="magnify the nutation angle and pendulum swing N times on screen (labelled); "
+                        f"checked before simulating: the displayed cone stays under {MAX_DISPLAY_NUTATION_DEG:g} deg")
 
 
 def default_duration(spin: SteadySpin) -> float:

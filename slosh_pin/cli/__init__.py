@@ -1,11 +1,17 @@
 """The ``slosh-pin`` command line: thin wrappers over the Python API, one module per subcommand.
 
-Exit codes: 0 success; 2 bad input (one-line message on stderr, no traceback).
+Exit codes: 0 success; 2 bad input (one-line message on stderr, no traceback); a bare ``slosh-pin``
+prints the usage and the commands on stderr and exits 2.
 """
 from __future__ import annotations
 
+import platform
 import sys
 
+import numpy as np
+import pinocchio as pin
+
+from .. import __version__
 from ..errors import SloshModelError
 from . import paper, sweep, timeconst, view
 from .common import UNITS, Parser, UsageError, add_model_options, model_from_args, parse_set
@@ -13,10 +19,17 @@ from .common import UNITS, Parser, UsageError, add_model_options, model_from_arg
 COMMANDS = (timeconst, sweep, paper, view)
 
 
+def version() -> str:
+    return (f"slosh-pin {__version__} (pin {pin.__version__}, numpy {np.__version__}, "
+            f"Python {platform.python_version()})")
+
+
 def build_parser() -> Parser:
     p = Parser(prog="slosh-pin", description="Nutation time constants of spinning spacecraft with "
-               "propellant slosh (London 2001), on Pinocchio. " + UNITS)
-    sub = p.add_subparsers(dest="command", required=True, parser_class=Parser)
+               "propellant slosh (London 2001), on Pinocchio. " + UNITS,
+               epilog="Each command's --help lists its options and their defaults.")
+    p.add_argument("--version", action="version", version=version())
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     for cmd in COMMANDS:
         cmd.register(sub)
     return p
@@ -24,7 +37,11 @@ def build_parser() -> Parser:
 
 def main(argv=None) -> int:
     try:
-        args = build_parser().parse_args(argv)
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        if args.command is None:  # a bare slosh-pin: the usage and the commands, as a usage error
+            parser.print_help(sys.stderr)
+            return 2
         return args.func(args)
     except SloshModelError as e:
         print(f"slosh-pin: error: {e}", file=sys.stderr)
@@ -33,4 +50,5 @@ def main(argv=None) -> int:
         return 130
 
 
-__all__ = ["main", "build_parser", "UsageError", "add_model_options", "model_from_args", "parse_set"]
+__all__ = ["main", "build_parser", "version", "UsageError", "add_model_options", "model_from_args",
+           "parse_set"]

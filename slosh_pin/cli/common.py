@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import argparse
 
-from ..models import load
+from ..models import load, names
 from ..errors import SloshModelError
 
 UNITS = ("Units: SI (kg, m, s, rad, N m); spin rate in rpm; stiffness N m/rad, damping N m s/rad; "
@@ -14,7 +14,22 @@ class UsageError(SloshModelError):
     """Bad command-line input."""
 
 
+class HelpFormatter(argparse.HelpFormatter):
+    """Every option's help ends with its default, unless the text already names it or there is none
+    (None, False: the help then says what happens without the option)."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if "default" in text or action.default in (None, False, argparse.SUPPRESS) or not action.option_strings:
+            return text
+        return f"{text} (default: %(default)s)"
+
+
 class Parser(argparse.ArgumentParser):
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("formatter_class", HelpFormatter)
+        super().__init__(*args, **kwargs)
+
     def error(self, message):  # argparse's own errors: exit 2 with one line, as for every bad input
         raise UsageError(f"{self.prog}: {message}")
 
@@ -40,16 +55,20 @@ def number(text: str, where: str) -> float:
         raise UsageError(f"{where}: {text!r} is not a number") from None
 
 
-def add_model_options(p: argparse.ArgumentParser, simulate: bool = True) -> None:
-    """MODEL, --rpm, --set and (for simulations) --nutation-deg, --duration."""
-    p.add_argument("model", metavar="MODEL", help="URDF path or bundled model name (e.g. triana_pendulum)")
-    p.add_argument("--rpm", type=float, default=60.0, help="spin rate, rpm (default 60)")
+def add_model_options(p: argparse.ArgumentParser, simulate: bool = True,
+                      duration_default: str = "") -> None:
+    """MODEL, --rpm, --set and (for simulations) --nutation-deg, --duration (``duration_default``: what
+    an omitted --duration means, for the help)."""
+    p.add_argument("model", metavar="MODEL",
+                   help=f"URDF file, or a bundled model: {', '.join(names())}")
+    p.add_argument("--rpm", type=float, default=60.0, help="spin rate, rpm")
     p.add_argument("--set", action="append", metavar="JOINT.PARAM=VALUE",
                    help="override a slosh joint's stiffness (N m/rad) or damping (N m s/rad): one value "
-                        "or x,y,z; repeatable")
+                        "or x,y,z; repeatable (default: as in the URDF)")
     if simulate:
         p.add_argument("--nutation-deg", type=float, default=1.0, help="initial nutation angle, degrees")
-        p.add_argument("--duration", type=float, default=None, help="simulated time, s")
+        p.add_argument("--duration", type=float, default=None,
+                       help=f"simulated time, s (default: {duration_default or 'see the command'})")
 
 
 def load_base(args):

@@ -11,7 +11,7 @@ def register(sub) -> None:
                         description="Tables 1-2 and Figs. 3-6 of the paper plus tau vs spin rate: PNGs, "
                         "CSVs and report.md (paper | slosh_pin | difference). " + UNITS)
     pp.add_argument("--out", default="out/paper", help="output folder (default out/paper)")
-    pp.add_argument("--workers", type=int, default=None, help="local processes for sweeps")
+    pp.add_argument("--workers", type=int, default=None, help="local processes for sweeps (default: all cores)")
     pp.set_defaults(func=run)
 
 

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from ..sweep import minimum, parse_values, sweep, write_csv
+from ..timeconst import SIM_DURATION
 from .common import UNITS, UsageError, add_model_options, load_base, number
 
 
@@ -16,12 +17,13 @@ def register(sub) -> None:
                        description="Sweep rpm or JOINT.PARAM[.AXES] (PARAM stiffness or damping, AXES "
                        "from xyz, e.g. tank_pivot.stiffness.xy). SPEC: comma list or START:STOP:N[:log]. "
                        + UNITS)
-    add_model_options(w)
+    add_model_options(w, duration_default=f"{SIM_DURATION:g} s; used by --method simulate")
     w.add_argument("--vary", action="append", required=True, metavar="NAME",
                    help="rpm or JOINT.PARAM[.AXES]; twice for a grid")
     w.add_argument("--values", action="append", required=True, metavar="SPEC",
                    help="values for the matching --vary: 1,2,5 or START:STOP:N[:log]")
-    w.add_argument("--method", choices=("linear", "simulate"), default="linear")
+    w.add_argument("--method", choices=("linear", "simulate"), default="linear",
+                   help="linearisation, or a simulation with an exponential fit at every point")
     w.add_argument("--workers", type=int, default=None, help="local processes (default: all cores)")
     w.add_argument("--dask", metavar="ADDRESS", default=None,
                    help="run on a Dask cluster, e.g. tcp://HOST:8786 (pip install 'slosh_pin[distributed]')")
