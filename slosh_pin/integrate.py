@@ -8,8 +8,9 @@ where Jr(u) = ``pin.dIntegrate(model, q0, u, ARG1)``. Each step uses a fresh cha
 unit (no renormalisation) and the method keeps the full order of its Butcher tableau on the group.
 
 Why not first order: a first-order scheme adds a spurious nutation growth of about w_n^2 dt / 2, larger
-than the physical 1/tau. ``rk4`` is classical 4th order; ``rk8`` (the default) uses the 12-stage 8th-order tableau of
-Dormand & Prince's DOP853 (as shipped with SciPy) at fixed step.
+than the physical 1/tau. ``rk4`` is classical 4th order; ``rk8`` uses the 12-stage 8th-order tableau of Dormand & Prince's
+DOP853 (:mod:`slosh_pin.dop853`), at a fixed step (:class:`RKMK`) or error-controlled with DOP853's own
+embedded estimators (:class:`AdaptiveRKMK`). The stiff-proof scheme is :mod:`slosh_pin.expint`.
 """
 from __future__ import annotations
 
@@ -18,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from . import dop853
 from .so3 import VECTORISE_FROM, jr_inv_apply, jr_inv_apply3
 
 
@@ -37,9 +39,7 @@ def _rk4() -> Tableau:
 
 
 def _rk8() -> Tableau:
-    from scipy.integrate._ivp import dop853_coefficients as dc
-    s = dc.N_STAGES
-    return Tableau(np.array(dc.A[:s, :s]), np.array(dc.B), np.array(dc.C[:s]), 8)
+    return Tableau(dop853.A.copy(), dop853.B.copy(), dop853.C.copy(), 8)
 
 
 TABLEAUS = {"rk4": _rk4, "rk8": _rk8}
@@ -114,3 +114,33 @@ def rkmk_step(model: pin.Model, accel, q: np.ndarray, v: np.ndarray, h: float,
     returns Jr(u)^-1 v (default: the dense, any-joint form). A run of many steps keeps one
     :class:`RKMK` instead."""
     return RKMK(model, accel, h, tab, dexpinv).step(q, v)
+
+
+class AdaptiveRKMK:
+    """DOP853 RKMK steps of any size with the pair's embedded error estimate: ``step(q, v, h, norm)``
+    returns (q, v, ratio), ratio = err5^2 / sqrt(err5^2 + 0.01 err3^2) of dop853.f with err5, err3 the
+    ``norm`` (error / tolerance) of the 5th- and 3rd-order differences in the chart (u, v); of order 8
+    in h, so a controller moves h by ratio^(-1/8)."""
+
+    order = 8
+
+    def __init__(self, model: pin.Model, accel, dexpinv=dexp_inverse_generic):
+        self.model, self.accel, self.dexpinv = model, accel, dexpinv
+        self.a = [np.ascontiguousarray(dop853.A[i, :i]) for i in range(dop853.N_STAGES)]
+        self.k = np.empty((dop853.N_STAGES, 2 * model.nv))
+
+    def step(self, q: np.ndarray, v: np.ndarray, h: float, norm) -> tuple[np.ndarray, np.ndarray, float]:
+        model, accel, dexpinv, k, nv = self.model, self.accel, self.dexpinv, self.k, self.model.nv
+        k[0, :nv] = v
+        k[0, nv:] = accel(q, v)
+        for i in range(1, dop853.N_STAGES):
+            du_dv = h * (self.a[i] @ k[:i])
+            u = du_dv[:nv]
+            vi = v + du_dv[nv:]
+            k[i, :nv] = dexpinv(model, q, u, vi)
+            k[i, nv:] = accel(pin.integrate(model, q, u), vi)
+        step = h * (dop853.B @ k)
+        r5, r3 = norm(h * (dop853.E5 @ k)), norm(h * (dop853.E3 @ k))
+        den = r5 * r5 + 0.01 * r3 * r3
+        ratio = r5 * r5 / np.sqrt(den) if den > 0 else 0.0
+        return pin.integrate(model, q, step[:nv]), v + step[nv:], float(ratio)

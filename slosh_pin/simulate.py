@@ -4,14 +4,18 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pinocchio as pin
 
 from .equilibrium import spring_cut_crossed, spring_singularity
 from .errors import SloshModelError, finite_numbers
 from .history import History
-from .integrate import RKMK, LieChart, tableau
+from .expint import ETD4, deviation_matrix
+from .integrate import RKMK, AdaptiveRKMK, LieChart, tableau
 from .pivot import rotation_vectors
+from .progress import Progress
 from .spin import nutation_angle
 from .steady import SteadySpin
+from .stepcontrol import FixedSteps, StepLadder, Tolerance
 from .urdf import SloshModel
 
 #: h * |lambda_max| per integrator: the step is chosen from the model's fastest mode. At these values the
@@ -21,6 +25,29 @@ from .urdf import SloshModel
 #: taus just as well (1.0: to 1e-8) but fail the health tolerances on random stacks with large motions
 #: (tests/test_properties.py at 0.6), so 0.4 stays the default; pass dt= to go faster.
 STEP_FACTOR = {"rk4": 0.1, "rk8": 0.4}
+
+#: The integrators: "etd4" (:mod:`slosh_pin.expint`, exponential about steady spin: no stiff mode limits
+#: its step), "rk8" (DOP853 RKMK), "rk4". "auto" (the default) reads the linearisation's spectrum: a
+#: stiff stack (|lambda|max > STIFF_RATIO max(w, nutation frequency): a fast damped pivot mode) gets
+#: error-controlled etd4, any other rk8 at its default step (benchmarks/bench_stacks.py compares them).
+INTEGRATORS = ("auto", "etd4", "rk8", "rk4")
+STIFF_RATIO = 10.0
+
+#: Default relative tolerance of the error-controlled step: the embedded error estimate of a step, over
+#: the size of the state's deviation from steady spin. At this value the integrator's spurious growth
+#: rate is < 0.05% of 1/tau on the bundled models and generated stacks (tests/test_integrator.py) and
+#: energy and momentum of undamped runs stay within 1e-8 over 1000 s (tests/test_conservation.py).
+DEFAULT_RTOL = 1e-4
+
+#: etd4 holds each step's error below rtol times the deviation from steady spin plus ATOL_FRACTION rtol
+#: times the steady-spin state (|v_eq|): the deviation keeps the growth rate right, the absolute part
+#: keeps energy and momentum within the health tolerances of long runs with large nutation.
+ATOL_FRACTION = 1e-4
+
+#: etd4's largest step: 2^ETD_HIGHEST sample intervals (its accuracy allows more on the bundled stacks;
+#: beyond it the history would be too sparse to fit the nutation ripple).
+ETD_HIGHEST = 0
+
 
 
 def default_step(spin: SteadySpin, integrator: str = "rk8") -> float:
@@ -54,9 +81,11 @@ class _Health:
     """The divergence checks of one run: finite state and unit quaternions every step, energy and
     momentum at every recorded sample (their values are computed for the history anyway)."""
 
-    def __init__(self, spin: SteadySpin, h: float, n_steps: int, dt_given: bool, integrator: str):
+    def __init__(self, spin: SteadySpin, h: float, n_steps: int | None, dt_given: bool, integrator: str,
+                 rtol: float | None = None):
         sm = spin.sm
-        self.spin, self.sm, self.h, self.n_steps = spin, sm, h, n_steps
+        self.spin, self.sm, self.h, self.n_steps, self.rtol = spin, sm, h, n_steps, rtol
+        self.t = 0.0  # the clock of the step just taken (the stepping loop sets t and h)
         self.dt_given, self.integrator = dt_given, integrator
         # (name, q slice, v slice) of the core's free-flyer and of every slosh joint
         self.parts = [("core body (free-flyer)", slice(0, 7), slice(0, 6))] + [
@@ -67,26 +96,30 @@ class _Health:
         self.e0 = self.e_min = self.t_min = self.h0 = None
         self.q_prev = None  # the pose at the previous sample
 
+    def where(self, k: int) -> str:
+        """'t = .. s (step k of n, dt = .. s, integrator)' of the step just taken (the loop keeps t, h)."""
+        steps = f"step {k} of {self.n_steps}" if self.n_steps else f"step {k}"
+        tol = f", rtol = {self.rtol:g}" if self.rtol else ""
+        return f"t = {self.t:.6g} s ({steps}, dt = {self.h:.6g} s, {self.integrator}{tol})"
+
     def fail(self, k: int, what: str, q: np.ndarray | None = None) -> SloshModelError:
         near_cut = self._near_cut(q)
         if near_cut:
             # a step cannot fix this: the spring's potential itself is not smooth there
-            return SloshModelError(
-                f"{self.sm.source}: simulation stopped at t = {k * self.h:.6g} s (step {k} of "
-                f"{self.n_steps}, dt = {self.h:.6g} s, {self.integrator}): {what}: {near_cut}")
-        hint = "try a smaller dt"
-        try:  # how the step compares with the fastest mode of steady spin (the default step's rule)
-            rate = self.spin.linearize(refuse_unstable=False).fastest_rate
-            hint += (f" (this one is {self.h * rate:.3g} / |lambda|max, the default "
-                     f"{STEP_FACTOR[self.integrator]} / |lambda|max)")
-        except SloshModelError:
-            pass
+            return SloshModelError(f"{self.sm.source}: simulation stopped at {self.where(k)}: {what}: {near_cut}")
+        hint = "try a smaller dt" + (" or rtol" if self.rtol else "")
+        if self.integrator in STEP_FACTOR and not self.rtol:
+            try:  # how the step compares with the fastest mode of steady spin (the default step's rule)
+                rate = self.spin.linearize(refuse_unstable=False).fastest_rate
+                hint += (f" (this one is {self.h * rate:.3g} / |lambda|max, the default "
+                         f"{STEP_FACTOR[self.integrator]} / |lambda|max)")
+            except SloshModelError:
+                pass
         if not self.dt_given:
             hint += "; at the default step, the motion has left the small-angle regime it is sized for"
         return SloshModelError(
-            f"{self.sm.source}: simulation stopped at t = {k * self.h:.6g} s (step {k} of {self.n_steps}, "
-            f"dt = {self.h:.6g} s, {self.integrator}): {what}: the integration has diverged or lost "
-            f"accuracy; {hint}")
+            f"{self.sm.source}: simulation stopped at {self.where(k)}: {what}: the integration has diverged "
+            f"or lost accuracy; {hint}")
 
     def _near_cut(self, q) -> str:
         """Why a failure is the pivot spring's fault: a sprung joint close to its spring law's singular
@@ -117,7 +150,7 @@ class _Health:
             i = int(np.argmax(dev))
             raise self.fail(k, q=q, what=f"the quaternion of the {self.parts[i][0]} has norm "
                                          f"{1 + dev[i]:.12g} (drift {dev[i]:.3g} > {QUATERNION_TOL:g})")
-        t = k * self.h
+        t = self.t
         if self.e0 is None:
             self.e0 = self.e_min = energy
             self.t_min, self.h0, self.q_prev = t, momentum.copy(), q.copy()
@@ -159,15 +192,22 @@ def _check_start(sm: SloshModel, name: str, x, size: int) -> np.ndarray:
 
 
 def simulate(sm: SloshModel, rpm: float = 60.0, nutation_deg: float = 1.0, duration: float = 3000.0,
-             dt: float | None = None, integrator: str = "rk8", samples_per_spin: float = 8.0,
+             dt: float | None = None, integrator: str = "auto", samples_per_spin: float = 8.0,
              stop_growth: float | None = 10.0, progress: bool = False,
-             q0: np.ndarray | None = None, v0: np.ndarray | None = None) -> History:
+             q0: np.ndarray | None = None, v0: np.ndarray | None = None, rtol: float | None = None,
+             stop=None) -> History:
     """Simulate ``duration`` s of free spin from a ``nutation_deg`` initial nutation at ``rpm``.
 
-    dt: integrator step (s), default :func:`default_step`. samples_per_spin: recording rate (history
-    memory is bounded by it, never every stage). stop_growth: stop early once the nutation angle has
-    grown (or decayed) by this factor from its initial value (keeps a fit in the small-angle regime);
-    None runs the full duration. q0, v0: start from this state instead.
+    dt: a fixed integrator step (s); default: rk8 at :func:`default_step`, or on a stiff stack
+    error-controlled etd4 steps with relative tolerance ``rtol`` (default :data:`DEFAULT_RTOL`;
+    :mod:`slosh_pin.stepcontrol`). integrator: one of :data:`INTEGRATORS` ("auto": see there; rk8 with
+    rtol is error-controlled too). samples_per_spin: recording rate (history memory is bounded by it,
+    never every stage). stop_growth: stop early once the nutation angle has grown (or decayed) by this
+    factor from its initial value (keeps a fit in the small-angle regime); None runs the full duration.
+    stop: a callable (t, nutation, joint_rates) -> bool over the samples so far, asked every few percent
+    of the run: True ends it (the time-constant fit's precision rule). q0, v0: start from this state
+    instead. progress: a progress bar (off a terminal, a line every few seconds:
+    :mod:`slosh_pin.progress`).
 
     The run starts from steady spin about the relative equilibrium (:mod:`slosh_pin.equilibrium`: the
     neutral pose unless the spin pulls a slosh body out of it) and is checked as it goes (finite state,
@@ -176,133 +216,233 @@ def simulate(sm: SloshModel, rpm: float = 60.0, nutation_deg: float = 1.0, durat
     """
     return simulate_spin(SteadySpin.from_rpm(sm, rpm), nutation_deg=nutation_deg, duration=duration, dt=dt,
                          integrator=integrator, samples_per_spin=samples_per_spin, stop_growth=stop_growth,
-                         progress=progress, q0=q0, v0=v0)
+                         progress=progress, q0=q0, v0=v0, rtol=rtol, stop=stop)
 
 
-def _check_options(sm: SloshModel, duration, integrator, samples_per_spin, stop_growth) -> None:
+def stiffness_ratio(lin, w: float) -> float:
+    """|lambda|max / max(w, nutation frequency) of a linearisation: how far its fastest mode is beyond
+    the motion a fit needs resolved."""
+    return lin.fastest_rate / max(w, lin.frequency_rad_s)
+
+
+def choose_integrator(integrator: str, lin, w: float, dt, rtol) -> str:
+    """The scheme "auto" stands for (see :data:`INTEGRATORS`): etd4 on a stiff stack when the step is
+    error-controlled and steady spin is stable but for the nutation (etd4's steps are sized for motion
+    near it; a stack that tips away from it gets rk8), else rk8 (error-controlled when rtol is given,
+    else at its default step)."""
+    if integrator != "auto":
+        return integrator
+    if (dt is None and lin is not None and not lin.unstable_modes.size
+            and stiffness_ratio(lin, w) > STIFF_RATIO):
+        return "etd4"
+    return "rk8"
+
+
+def _check_options(sm, duration, integrator, samples_per_spin, stop_growth, rtol) -> None:
     if not _real(duration) > 0:
         raise SloshModelError(f"{sm.source}: duration={duration!r}: must be finite and > 0 s")
-    if integrator not in STEP_FACTOR:
-        raise SloshModelError(f"{sm.source}: integrator={integrator!r}: choose one of {', '.join(STEP_FACTOR)}")
+    if integrator not in INTEGRATORS:
+        raise SloshModelError(f"{sm.source}: integrator={integrator!r}: choose one of {', '.join(INTEGRATORS)}")
     if not _real(samples_per_spin) > 0:
         raise SloshModelError(f"{sm.source}: samples_per_spin={samples_per_spin!r}: must be finite and > 0")
     if stop_growth is not None and not _real(stop_growth) > 1:
         raise SloshModelError(f"{sm.source}: stop_growth={stop_growth!r}: must be None or a factor > 1")
+    if rtol is not None and not 1e-14 <= _real(rtol) <= 1e-1:
+        raise SloshModelError(f"{sm.source}: rtol={rtol!r}: must be a number in [1e-14, 0.1]")
+    if rtol is not None and integrator == "rk4":
+        raise SloshModelError(f"{sm.source}: rtol={rtol!r}: rk4 has no error estimate (fixed dt only)")
 
 
-def _start(spin: SteadySpin, nutation_deg: float, dt, q0, v0):
-    """(equilibrium, q0, v0): steady spin about the relative equilibrium the
+def _start(spin: SteadySpin, nutation_deg: float, need_lin: bool, q0, v0):
+    """(linearisation or None, equilibrium, q0, v0): steady spin about the relative equilibrium the
     linearisation settles on (the neutral pose unless a slosh body is pulled out of it or tips over
     from it: slosh_pin.equilibrium), with the spin axis of that pose, or the given start state. A slosh
     mode that grows there is not refused: the run shows what happens."""
     sm = spin.sm
     try:
-        spin.linearize(refuse_unstable=False)
+        lin = spin.linearize(refuse_unstable=False)
     except SloshModelError:
-        if dt is None:  # the default step is sized from the linearisation
+        if need_lin:  # the default step and scheme are chosen from the linearisation
             raise
         # no nutation mode to linearise (e.g. spin about the intermediate axis): still simulate, from the
         # equilibrium the spin pulls the slosh bodies to, and let the run show what happens
+        lin = None
     eq = spin.equilibrium
     if q0 is None or v0 is None:
-        return (eq, *eq.initial_state(sm, nutation_deg))
+        return (lin, eq, *eq.initial_state(sm, nutation_deg))
     q0 = _check_start(sm, "q0", q0, sm.model.nq)
     v0 = _check_start(sm, "v0", v0, sm.model.nv)
     for i in [3] + [j.idx_q for j in sm.slosh]:
         if abs(np.linalg.norm(q0[i:i + 4]) - 1.0) > QUATERNION_TOL:
             raise SloshModelError(f"{sm.source}: q0[{i}:{i + 4}]: quaternion norm "
                                   f"{np.linalg.norm(q0[i:i + 4]):.12g}, must be 1")
-    return eq, q0, v0
+    return lin, eq, q0, v0
 
 
 def simulate_spin(spin: SteadySpin, nutation_deg: float = 1.0, duration: float = 3000.0,
-                  dt: float | None = None, integrator: str = "rk8", samples_per_spin: float = 8.0,
+                  dt: float | None = None, integrator: str = "auto", samples_per_spin: float = 8.0,
                   stop_growth: float | None = 10.0, progress: bool = False,
-                  q0: np.ndarray | None = None, v0: np.ndarray | None = None) -> History:
+                  q0: np.ndarray | None = None, v0: np.ndarray | None = None, rtol: float | None = None,
+                  stop=None) -> History:
     """:func:`simulate` of a :class:`~slosh_pin.steady.SteadySpin` (its equilibrium and linearisation
     are reused, not rebuilt)."""
     sm, w = spin.sm, spin.w
-    _check_options(sm, duration, integrator, samples_per_spin, stop_growth)
-    eq, q0, v0 = _start(spin, nutation_deg, dt, q0, v0)
-    axes = eq.axes
+    _check_options(sm, duration, integrator, samples_per_spin, stop_growth, rtol)
+    lin, eq, q0, v0 = _start(spin, nutation_deg, dt is None, q0, v0)
+    name = choose_integrator(integrator, lin, w, dt, rtol)
+    if name == "etd4" and lin is None:
+        raise SloshModelError(f"{sm.source}: integrator='etd4' needs the steady-spin linearisation, which "
+                              "this stack has none of: use rk8")
+    sample = 2 * math.pi / w / float(samples_per_spin)
+    step, clock, h0 = _stepper(spin, name, lin, eq, dt, rtol, duration, sample)
+    fixed = isinstance(clock, FixedSteps)
+    health = _Health(spin, h0, clock.end if fixed else None, dt is not None, name,
+                     None if fixed else (rtol or DEFAULT_RTOL))
+    n_rec = (clock.end // clock.every + 2) if fixed else int(clock.end // clock.ticks_per_sample) + 2
+    rec = _Recorder(sm, spin.dynamics, eq.axes.spin, n_rec)
+    bar = _progress(progress, duration, sm.name)
     try:
-        h = default_step(spin, integrator) if dt is None else float(dt)
+        h_max = _run(step, clock, health, rec, q0, v0, stop_growth, stop, bar)
+    finally:
+        if bar is not None:
+            bar.close()
+    return rec.history(sm, w, h0 if fixed else h_max, name)
+
+
+def _fixed_step(sm, dt) -> float:
+    try:
+        h = float(dt)
     except (TypeError, ValueError):
         raise SloshModelError(f"{sm.source}: dt={dt!r}: not a number") from None
     if not (math.isfinite(h) and h > 0):
         raise SloshModelError(f"{sm.source}: dt={dt!r}: must be finite and > 0 s")
-    dyn = spin.dynamics
-    stepper = RKMK(sm.model, dyn.acceleration, h, tableau(integrator), LieChart(sm.model))
+    return h
+
+
+def _stepper(spin: SteadySpin, name, lin, eq, dt, rtol, duration, sample):
+    """(step(q, v, h) -> (q, v, error ratio), clock, first step h) of one run."""
+    sm, dyn, w = spin.sm, spin.dynamics, spin.w
     model = sm.model
-    n_steps = int(math.ceil(float(duration) / h - 1e-9))
-    if n_steps > MAX_STEPS:
-        raise SloshModelError(f"{sm.source}: duration={duration!r} s at dt = {h:.6g} s is {n_steps:.3g} steps "
-                              f"(more than MAX_STEPS = {MAX_STEPS:.0e}, days of CPU): shorten the run")
-    every = max(1, int(round(2 * math.pi / w / samples_per_spin / h)))
-    spin_axis = axes.spin
+    if dt is None and name in STEP_FACTOR and rtol is None:  # rk8/rk4 at their default fixed step
+        dt = default_step(spin, name)
+    if dt is not None:
+        h = _fixed_step(sm, dt)
+        n_steps = int(math.ceil(float(duration) / h - 1e-9))
+        if n_steps > MAX_STEPS:
+            raise SloshModelError(f"{sm.source}: duration={duration!r} s at dt = {h:.6g} s is {n_steps:.3g} "
+                                  f"steps (more than MAX_STEPS = {MAX_STEPS:.0e}, days of CPU): shorten the run")
+        clock = FixedSteps(h, n_steps, max(1, int(round(sample / h))))
+        if name == "etd4":
+            etd = ETD4(model, dyn.acceleration, eq.q, eq.v, deviation_matrix(lin.a, eq.v[:6]))
+            return (lambda q, v, h: etd.step(q, v, h)), clock, h
+        fixed = RKMK(model, dyn.acceleration, h, tableau(name), LieChart(model))
+        return (lambda q, v, h: (*fixed.step(q, v), 0.0)), clock, h
+    tol = Tolerance(rtol or DEFAULT_RTOL, model.nv, w, float(np.linalg.norm(eq.v)),
+                    ATOL_FRACTION * (rtol or DEFAULT_RTOL) if name == "etd4" else 0.0)
+    if name == "etd4":
+        etd = ETD4(model, dyn.acceleration, eq.q, eq.v, deviation_matrix(lin.a, eq.v[:6]))
+        clock = StepLadder(sample, duration, etd.order, ETD_HIGHEST)
+        clock.start(sample)
+        return (lambda q, v, h: etd.step(q, v, h, tol.of_deviations)), clock, sample
+    rk = AdaptiveRKMK(model, dyn.acceleration, LieChart(model))
+    clock = StepLadder(sample, duration, rk.order, 0)
+    h0 = STEP_FACTOR["rk8"] / max(lin.fastest_rate, w) if lin is not None else sample / 64
+    clock.start(h0)
 
-    pv = dyn.pivots
-    iv = np.concatenate([np.arange(i, i + 3) for i in pv.idx_v]) if pv.n else np.zeros(0, int)
-    # History memory is bounded and allocated once: one row per recorded sample, never per stage
-    n_rec = n_steps // every + 2
-    rec = {"t": np.empty(n_rec), "nut": np.empty(n_rec), "spin": np.empty(n_rec), "e": np.empty(n_rec),
-           "h": np.empty((n_rec, 3)), "p": np.empty((n_rec, 3)), "th": np.empty((n_rec, pv.n, 3)),
-           "om": np.empty((n_rec, pv.n, 3)), "q": np.empty((n_rec, model.nq)), "v": np.empty((n_rec, model.nv))}
-    count = 0
+    def step(q, v, h):
+        dev = tol.size(v)  # rk8: relative to the whole state (its errors are not confined to the deviation)
+        return rk.step(q, v, h, lambda e: tol.ratio(e, dev))
+    return step, clock, h0
 
-    def record(t, q, v):
-        nonlocal count
-        i = count
+
+def _progress(progress: bool, duration: float, name: str):
+    if not progress:
+        return None
+    return Progress(total=float(duration), unit="sim s", desc=f"simulate {name}")
+
+
+#: consecutive rejected steps after which a run stops (a state the step control cannot make accurate)
+MAX_REJECTED = 40
+
+
+def _run(step, clock, health, rec, q, v, stop_growth, stop, bar) -> float:
+    """The stepping loop: steps, health checks, samples, early stops; returns the largest step taken."""
+    q, v = q.copy(), v.copy()
+    health.sample(0, q, *rec.record(0.0, q, v))
+    theta0 = rec.nut[0]
+    k = rejected = 0
+    h_max = 0.0
+    next_check = 64
+    # a diverging state is reported by the health checks, not by numpy's overflow warnings
+    with np.errstate(over="ignore", invalid="ignore"):
+        while not clock.done:
+            j = clock.proposal()
+            h = clock.h(j)
+            health.h = h
+            try:
+                q1, v1, ratio = step(q, v, h)
+            except (RuntimeError, ValueError, np.linalg.LinAlgError) as e:  # Pinocchio/numpy, garbage state
+                health.t = clock.t + h
+                raise health.fail(k + 1, f"the integrator step failed ({type(e).__name__}: {e})", q) from None
+            finite = np.isfinite(q1).all() and np.isfinite(v1).all()
+            if not clock.judge(j, ratio if finite else math.inf):
+                rejected += 1
+                if rejected < MAX_REJECTED:
+                    continue
+            k, rejected, h_max = k + 1, 0, max(h_max, h)
+            health.t = clock.t
+            q_before, q, v = q, q1, v1
+            health.finite(k, q, v, q_before)
+            if clock.at_sample or clock.done:
+                health.sample(k, q, *rec.record(clock.t, q, v))
+                if bar is not None:
+                    bar.update_to(clock.t)
+                if stop_growth and theta0 > 0:
+                    ratio = rec.nut[rec.count - 1] / theta0
+                    if ratio > stop_growth or ratio < 1.0 / stop_growth:
+                        break
+                if stop is not None and rec.count >= next_check:
+                    next_check = int(rec.count * 1.05) + 1
+                    if stop(rec.t[:rec.count], rec.nut[:rec.count], rec.om[:rec.count]):
+                        break
+            if k > MAX_STEPS:
+                raise health.fail(k, f"more than MAX_STEPS = {MAX_STEPS:.0e} steps", q)
+    return h_max
+
+
+class _Recorder:
+    """The history of one run, allocated once: one row per recorded sample, never per stage."""
+
+    def __init__(self, sm: SloshModel, dyn: Dynamics, spin_axis: np.ndarray, n_rec: int):
+        self.dyn, self.spin_axis, self.pv = dyn, spin_axis, dyn.pivots
+        pv, model = self.pv, sm.model
+        self.iv = np.concatenate([np.arange(i, i + 3) for i in pv.idx_v]) if pv.n else np.zeros(0, int)
+        self.t, self.nut, self.spin, self.e = (np.empty(n_rec) for _ in range(4))
+        self.h, self.p = np.empty((n_rec, 3)), np.empty((n_rec, 3))
+        self.th, self.om = np.empty((n_rec, pv.n, 3)), np.empty((n_rec, pv.n, 3))
+        self.q, self.v = np.empty((n_rec, model.nq)), np.empty((n_rec, model.nv))
+        self.count = 0
+
+    def record(self, t: float, q: np.ndarray, v: np.ndarray) -> tuple[float, np.ndarray]:
+        """Record the sample (t, q, v); returns its (energy, angular momentum) for the health check."""
+        i, dyn = self.count, self.dyn
         p, hw = dyn.momentum(q, v)
-        rot = dyn.base_rotation(q)
-        rec["t"][i] = t
-        rec["nut"][i] = nutation_angle(rot.T @ hw, spin_axis)
-        rec["spin"][i] = v[3:6] @ spin_axis
-        theta = rotation_vectors(pv, q)
-        rec["e"][i] = dyn.energy(q, v, theta)
-        rec["h"][i] = hw
-        rec["p"][i] = p
-        rec["th"][i] = theta
-        rec["om"][i] = v[iv].reshape(-1, 3)
-        rec["q"][i] = q
-        rec["v"][i] = v
-        count += 1
+        self.t[i] = t
+        self.nut[i] = nutation_angle(dyn.base_rotation(q).T @ hw, self.spin_axis)
+        self.spin[i] = v[3:6] @ self.spin_axis
+        theta = rotation_vectors(self.pv, q)
+        self.e[i] = dyn.energy(q, v, theta)
+        self.h[i], self.p[i], self.th[i] = hw, p, theta
+        self.om[i] = v[self.iv].reshape(-1, 3)
+        self.q[i], self.v[i] = q, v
+        self.count += 1
+        return self.e[i], self.h[i]
 
-    bar = None
-    if progress:
-        from tqdm import tqdm
-        bar = tqdm(total=round(n_steps * h), unit="sim s", desc=f"simulate {sm.name}", leave=False)
-    health = _Health(spin, h, n_steps, dt is not None, integrator)
-    q, v = q0.copy(), v0.copy()
-    record(0.0, q, v)
-    health.sample(0, q, rec["e"][0], rec["h"][0])
-    theta0 = rec["nut"][0]
-    try:
-        # a diverging state is reported by the health checks, not by numpy's overflow warnings
-        with np.errstate(over="ignore", invalid="ignore"):
-            for k in range(1, n_steps + 1):
-                q_before = q
-                try:
-                    q, v = stepper.step(q, v)
-                except (RuntimeError, ValueError, np.linalg.LinAlgError) as e:  # Pinocchio/numpy, garbage state
-                    raise health.fail(k, f"the integrator step failed ({type(e).__name__}: {e})", q) from None
-                health.finite(k, q, v, q_before)
-                if k % every == 0 or k == n_steps:
-                    record(k * h, q, v)
-                    health.sample(k, q, rec["e"][count - 1], rec["h"][count - 1])
-                    if bar is not None:
-                        bar.update(round(k * h) - bar.n)
-                    if stop_growth and theta0 > 0:
-                        ratio = rec["nut"][count - 1] / theta0
-                        if ratio > stop_growth or ratio < 1.0 / stop_growth:
-                            break
-    finally:
-        if bar is not None:
-            bar.close()
-    cut = {key: arr[:count].copy() for key, arr in rec.items()}  # copies: the unused tail is freed
-    return History(
-        t=cut["t"], nutation=cut["nut"], spin_rate=cut["spin"], energy=cut["e"], momentum=cut["h"],
-        linear_momentum=cut["p"], joint_angles=cut["th"], joint_rates=cut["om"], q=cut["q"], v=cut["v"],
-        spin_axis=spin_axis,
-        joint_names=tuple(j.name for j in sm.slosh), model=sm.name, source=sm.source, w=w, dt=h,
-        integrator=integrator)
+    def history(self, sm: SloshModel, w: float, h: float, integrator: str) -> History:
+        n = self.count  # copies: the unused tail is freed
+        return History(
+            t=self.t[:n].copy(), nutation=self.nut[:n].copy(), spin_rate=self.spin[:n].copy(),
+            energy=self.e[:n].copy(), momentum=self.h[:n].copy(), linear_momentum=self.p[:n].copy(),
+            joint_angles=self.th[:n].copy(), joint_rates=self.om[:n].copy(), q=self.q[:n].copy(),
+            v=self.v[:n].copy(), spin_axis=self.spin_axis, joint_names=tuple(j.name for j in sm.slosh),
+            model=sm.name, source=sm.source, w=w, dt=h, integrator=integrator)

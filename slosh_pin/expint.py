@@ -1,0 +1,184 @@
+"""Exponential integration about steady spin ("etd4"): a step size that no stiff pivot mode limits.
+
+The state is written as a deviation z from the relative equilibrium (q_eq, v_eq) of steady spin:
+
+    z = (v - v_eq, u_j, u_b)      joints  q_j = q_eq,j (+) u_j   (one chart about q_eq for the run)
+                                  base    q_b(t) = q_b(t0) exp((t - t0) xi) exp(u_b)   (reset each step)
+
+xi = v_eq[:6] is the steady-spin twist. With zero gravity the accelerations do not depend on the base
+pose, so z' = F(z) is autonomous, and F(0) = 0: steady spin is a fixed point. Split F(z) = L z + N(z)
+with L = dF/dz at z = 0 (the steady-spin linearisation, :func:`slosh_pin.linear.state_matrix`, plus the
+base rows u_b' = v_b - v_eq,b - ad_xi u_b); N is the remainder, quadratic in z.
+
+The step is ETDRK4 of Cox & Matthews (J. Comput. Phys. 176 (2002) 430-455) in the phi-function form of
+Hochbruck & Ostermann ("Exponential integrators", Acta Numerica 19 (2010) 209-286, section 2.3): exact on
+the linear part, so the stiff pivot modes (c / I up to 1e4 1/s) are integrated exactly, L-stably, at
+any step; classical order 4 for fixed L (tests/test_integrator.py measures it). L only has to be near
+dF/dz for the steps to be large: a wrong L still converges (tested), so the simulation stays an
+independent check of the linear time constant. Error estimate: the embedded order-2 weights
+(phi1 - 2 phi2, phi2, phi2, 0) on the same stages (sum b = phi1, sum b c = phi2), so
+err = h (phi2 - 4 phi3)(N_a + N_b - N_0 - N_c), O(h^3): the error of the lower-order solution, a
+safe bound on the 4th-order one. (An order-3 companion with a fifth stage at the new point exists, but
+near steady spin N is nearly linear there and it underestimated the error by 100x: measured.)
+
+phi_k(hL) come from one matrix exponential of a block matrix per step size (Saad / Sidje), cached:
+the step controller (:mod:`slosh_pin.stepcontrol`) moves on a ladder of sizes.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+
+from .integrate import LieChart
+
+#: Pade(13) coefficients and its scaling threshold (Higham, "The scaling and squaring method for the
+#: matrix exponential revisited", SIAM J. Matrix Anal. Appl. 26 (2005) 1179-1193, Table 2.3 / eq. 2.2)
+_PADE13 = (64764752532480000.0, 32382376266240000.0, 7771770303897600.0, 1187353796428800.0,
+           129060195264000.0, 10559470521600.0, 670442572800.0, 33522128640.0, 1323241920.0,
+           40840800.0, 960960.0, 16380.0, 182.0, 1.0)
+_THETA13 = 5.371920351148152
+
+
+def expm(a: np.ndarray) -> np.ndarray:
+    """exp(a) by scaling and squaring with the [13/13] Pade approximant (Higham 2005); numpy only, so
+    that simulating does not import scipy (tests/test_stiff.py compares it with scipy.linalg.expm)."""
+    norm = float(np.abs(a).sum(axis=0).max())
+    s = max(0, int(math.ceil(math.log2(norm / _THETA13)))) if norm > _THETA13 else 0
+    a = a / 2.0 ** s
+    b = _PADE13
+    ident = np.eye(len(a))
+    a2 = a @ a
+    a4 = a2 @ a2
+    a6 = a4 @ a2
+    u = a @ (a6 @ (b[13] * a6 + b[11] * a4 + b[9] * a2) + b[7] * a6 + b[5] * a4 + b[3] * a2 + b[1] * ident)
+    v = a6 @ (b[12] * a6 + b[10] * a4 + b[8] * a2) + b[6] * a6 + b[4] * a4 + b[2] * a2 + b[0] * ident
+    r = np.linalg.solve(v - u, v + u)
+    for _ in range(s):
+        r = r @ r
+    return r
+
+
+def phi_functions(z: np.ndarray, kmax: int) -> list[np.ndarray]:
+    """[phi_0(Z), ..., phi_kmax(Z)] for a square matrix Z: phi_0 = exp, phi_{k+1}(Z) = Z^-1 (phi_k - 1/k!),
+    as the first block row of exp([[Z, I, 0..], [0, 0, I, ..], ..., [0 .. 0]])."""
+    n = len(z)
+    big = np.zeros(((kmax + 1) * n, (kmax + 1) * n))
+    big[:n, :n] = z
+    for k in range(kmax):
+        big[k * n:(k + 1) * n, (k + 1) * n:(k + 2) * n] = np.eye(n)
+    e = expm(big)
+    return [e[:n, k * n:(k + 1) * n] for k in range(kmax + 1)]
+
+
+class _Coefficients:
+    """The matrices of one ETDRK4 step of size h (computed once per size)."""
+
+    def __init__(self, lin: np.ndarray, h: float):
+        p0, p1, p2, p3 = phi_functions(h * lin, 3)
+        q0, q1 = phi_functions(0.5 * h * lin, 1)
+        self.e, self.e2, self.q = p0, q0, 0.5 * h * q1
+        self.f1 = h * (p1 - 3 * p2 + 4 * p3)
+        self.f2 = 2 * h * (p2 - 2 * p3)
+        self.f3 = h * (4 * p3 - p2)
+        self.ferr = h * (p2 - 4 * p3)
+
+
+def base_rows(xi: np.ndarray, n_v: int) -> np.ndarray:
+    """The rows of L for u_b (6 x (n_v + 6)): d u_b' / d v_b = I, d u_b' / d u_b = -ad_xi."""
+    rows = np.zeros((6, n_v + 6))
+    rows[:, :6] = np.eye(6)
+    rows[:, n_v:] = -pin.Motion(xi).action
+    return rows
+
+
+def deviation_matrix(a: np.ndarray, xi: np.ndarray) -> np.ndarray:
+    """L = dF/dz at steady spin from A of x = (v, u_j) (:func:`slosh_pin.linear.state_matrix`)."""
+    n = len(a)
+    out = np.zeros((n + 6, n + 6))
+    out[:n, :n] = a
+    out[n:, :] = base_rows(xi, n)
+    return out
+
+
+class ETD4:
+    """ETDRK4 steps about the relative equilibrium (q_eq, v_eq) with linear part ``lin`` (the matrix L of
+    the module doc; :func:`deviation_matrix`). accel(q, v) -> dv/dt. ``step(q, v, h, norm)`` returns
+    (q, v, ratio) with ratio = norm(err, z0, z1) of the embedded error estimate err (units of z); the
+    estimate is O(h^3) (the controller's exponent)."""
+
+    order = 3
+
+    def __init__(self, model: pin.Model, accel, q_eq: np.ndarray, v_eq: np.ndarray, lin: np.ndarray):
+        self.model, self.accel = model, accel
+        self.q_eq, self.v_eq = np.asarray(q_eq, float), np.asarray(v_eq, float)
+        self.xi = self.v_eq[:6].copy()
+        self.xi_motion = pin.Motion(self.xi)
+        self.nv = model.nv
+        self.lin = np.asarray(lin, float)
+        if self.lin.shape != (2 * self.nv, 2 * self.nv):
+            raise ValueError(f"L must be {2 * self.nv} x {2 * self.nv}, got {self.lin.shape}")
+        self.chart = LieChart(model)
+        self._cache: dict[float, _Coefficients] = {}
+        self.evaluations = 0
+
+    def coefficients(self, h: float) -> _Coefficients:
+        c = self._cache.get(h)
+        if c is None:
+            c = self._cache[h] = _Coefficients(self.lin, h)
+        return c
+
+    def rhs(self, z: np.ndarray) -> np.ndarray:
+        """F(z) = dz/dt (module doc)."""
+        nv = self.nv
+        self.evaluations += 1
+        v = self.v_eq + z[:nv]
+        uj, ub = z[nv:2 * nv - 6], z[2 * nv - 6:]
+        tangent = np.concatenate((ub, uj))
+        q = pin.integrate(self.model, self.q_eq, np.concatenate((np.zeros(6), uj)))
+        rel = v.copy()
+        rel[:6] -= pin.exp6(ub).actInv(self.xi_motion).vector
+        kin = self.chart(self.model, q, tangent, rel)
+        return np.concatenate((self.accel(q, v), kin[6:], kin[:6]))
+
+    def remainder(self, z: np.ndarray) -> np.ndarray:
+        """N(z) = F(z) - L z."""
+        return self.rhs(z) - self.lin @ z
+
+    def deviation(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """z of the state (q, v) (u_b = 0: the chart is reset at every step)."""
+        nv = self.nv
+        z = np.zeros(2 * nv)
+        z[:nv] = v - self.v_eq
+        z[nv:2 * nv - 6] = pin.difference(self.model, self.q_eq, q)[6:]
+        return z
+
+    def state(self, q: np.ndarray, z: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+        """(q, v) of z at the end of a step of h s that started at base pose q[:7]."""
+        nv = self.nv
+        ref = q.copy()
+        ref[7:] = self.q_eq[7:]
+        drift = np.zeros(nv)
+        drift[:6] = h * self.xi
+        ref = pin.integrate(self.model, ref, drift)
+        tangent = np.concatenate((z[2 * nv - 6:], z[nv:2 * nv - 6]))
+        return pin.integrate(self.model, ref, tangent), self.v_eq + z[:nv]
+
+    def step(self, q: np.ndarray, v: np.ndarray, h: float, norm=None) -> tuple[np.ndarray, np.ndarray, float]:
+        """One ETDRK4 step of h s from (q, v): (q, v, norm(err, z0, z1)); without norm the ratio is
+        the 2-norm of err."""
+        c = self.coefficients(h)
+        z0 = self.deviation(q, v)
+        n0 = self.remainder(z0)
+        e2z = c.e2 @ z0
+        a = e2z + c.q @ n0
+        na = self.remainder(a)
+        b = e2z + c.q @ na
+        nb = self.remainder(b)
+        cc = c.e2 @ a + c.q @ (2 * nb - n0)
+        nc = self.remainder(cc)
+        z1 = c.e @ z0 + c.f1 @ n0 + c.f2 @ (na + nb) + c.f3 @ nc
+        err = c.ferr @ (na + nb - n0 - nc)
+        q1, v1 = self.state(q, z1, h)
+        return q1, v1, (float(np.linalg.norm(err)) if norm is None else norm(err, z0, z1))

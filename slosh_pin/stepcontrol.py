@@ -1,0 +1,138 @@
+"""Error-controlled step sizes on a ladder h = h_sample 2^j, so that steps land on the sample grid.
+
+A step's embedded error estimate is measured against ``rtol`` times the size of the state's deviation
+from steady spin (the nutation and slosh motion whose growth rate is fitted: a relative error per unit
+time of that deviation is a spurious growth rate), plus a floor far below any physical deviation.
+The next level moves by floor(log2(SAFETY * ratio^(-1/order))) rungs (at most one up, four down); a
+step whose ratio exceeds 1 is rejected and retried lower. Sizes are powers of two of the sample
+interval, so a cached per-size factorisation (the exponential scheme's phi-functions) is reused and
+every sample time is hit exactly.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+SAFETY = 0.8
+#: lowest rung: h_sample / 2^LOWEST (far below any stable step of the bundled or generated stacks)
+LOWEST = 30
+#: a step's error below this fraction of the state's size (|v|, rad/s) always counts as met (round-off)
+FLOOR = 1e-14
+
+
+def weighted_norm(x: np.ndarray, nv: int, w: float) -> float:
+    """2-norm of a state-like vector whose first nv entries are rates and the rest angles/tangents:
+    the tangents weighted by w rad/s so that both are in rad/s."""
+    return math.sqrt(float(x[:nv] @ x[:nv]) + w * w * float(x[nv:] @ x[nv:]))
+
+
+class Tolerance:
+    """error / tolerance of a step: weighted_norm(err) / (rtol * deviation + atol * v_scale + FLOOR * v_scale)."""
+
+    def __init__(self, rtol: float, nv: int, w: float, v_scale: float, atol: float = 0.0):
+        self.rtol, self.nv, self.w = float(rtol), nv, float(w)
+        self.floor = (FLOOR + float(atol)) * max(float(v_scale), 1e-300)
+
+    def size(self, z: np.ndarray) -> float:
+        return weighted_norm(z, self.nv, self.w)
+
+    def ratio(self, err: np.ndarray, deviation: float) -> float:
+        return self.size(err) / (self.rtol * deviation + self.floor)
+
+    def of_deviations(self, err: np.ndarray, z0: np.ndarray, z1: np.ndarray) -> float:
+        """The ratio against the larger deviation of a step's two ends (the exponential scheme's norm)."""
+        return self.ratio(err, max(self.size(z0), self.size(z1)))
+
+
+class StepLadder:
+    """The step-size ladder of one run: rungs j <= ``highest`` with h_j = sample * 2^j; time is counted
+    in ticks of the lowest rung, so the clock is exact."""
+
+    def __init__(self, sample: float, duration: float, order: int, highest: int = 0):
+        self.sample, self.order, self.highest = float(sample), int(order), int(highest)
+        self.tick = self.sample / 2.0 ** LOWEST
+        self.ticks_per_sample = 2 ** LOWEST
+        self.end = int(math.ceil(float(duration) / self.sample - 1e-9)) * self.ticks_per_sample
+        self.n = 0          # ticks done
+        self.level = 0
+        self.rejected = 0
+        self.accepted = 0
+
+    @property
+    def t(self) -> float:
+        return self.n * self.tick
+
+    @property
+    def done(self) -> bool:
+        return self.n >= self.end
+
+    def start(self, h: float) -> None:
+        """Start on the highest rung not above h (s)."""
+        self.level = min(self.highest, max(-LOWEST, int(math.floor(math.log2(h / self.sample)))))
+
+    def proposal(self) -> int:
+        """The rung of the next step: the controller's, lowered until it is aligned with the clock and
+        does not pass the end."""
+        j = self.level
+        while j > -LOWEST:
+            span = 2 ** (j + LOWEST)
+            if self.n % span == 0 and self.n + span <= self.end:
+                break
+            j -= 1
+        return j
+
+    def h(self, j: int) -> float:
+        return self.sample * 2.0 ** j
+
+    def judge(self, j: int, ratio: float) -> bool:
+        """Record the error ratio of a step taken at rung j; True when it is accepted (the clock moves)."""
+        ratio = ratio if math.isfinite(ratio) else math.inf
+        factor = SAFETY * (ratio ** (-1.0 / self.order) if ratio > 0 else 2.0)
+        up = min(1, max(-4, int(math.floor(math.log2(factor))))) if factor > 0 else -4
+        if ratio <= 1.0:
+            self.n += 2 ** (j + LOWEST)
+            self.accepted += 1
+            self.level = min(self.highest, max(self.level, j) + up) if up > 0 else j + up
+            return True
+        self.rejected += 1
+        self.level = max(-LOWEST, j + min(up, -1))
+        return False
+
+    @property
+    def at_sample(self) -> bool:
+        return self.n % self.ticks_per_sample == 0
+
+
+class FixedSteps:
+    """The same clock for a fixed step h: ``n_steps`` steps, a sample every ``every`` steps."""
+
+    order = 0
+
+    def __init__(self, h: float, n_steps: int, every: int):
+        self.step_h, self.end, self.every = float(h), int(n_steps), int(every)
+        self.n = 0
+        self.accepted = self.rejected = 0
+
+    @property
+    def t(self) -> float:
+        return self.n * self.step_h
+
+    @property
+    def done(self) -> bool:
+        return self.n >= self.end
+
+    def proposal(self) -> int:
+        return 0
+
+    def h(self, j: int) -> float:
+        return self.step_h
+
+    def judge(self, j: int, ratio: float) -> bool:
+        self.n += 1
+        self.accepted += 1
+        return True
+
+    @property
+    def at_sample(self) -> bool:
+        return self.n % self.every == 0 or self.n == self.end
