@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 import slosh_pin as sp
-from slosh_pin import builder
+from slosh_pin import stacks
 from slosh_pin.builder import Pendulum, core_for_totals, write_urdf
 
 RPM = 60.0
@@ -25,8 +25,8 @@ def triana_disc_urdf() -> str:
     """The Triana pendulum stack with the pendulum's transverse moments set to half its spin moment
     (a thin disc bob). The bundled literal reading (transverse 0, spin 0.35 kg m^2) violates the
     triangle inequality, which MuJoCo refuses; the disc is the nearest stack both engines can run."""
-    spin = builder.TRIANA_IO / builder.TRIANA_PROPELLANT * builder.TRIANA_M2
-    return builder.triana_pendulum(pendulum_transverse=spin / 2, pendulum_spin=spin)
+    spin = stacks.TRIANA_IO / stacks.TRIANA_PROPELLANT * stacks.TRIANA_M2
+    return stacks.triana_pendulum(pendulum_transverse=spin / 2, pendulum_spin=spin)
 
 
 def ring_urdf(n: int) -> str:

@@ -1,13 +1,19 @@
 """The slosh-pin command line end to end, in subprocesses, against the engine."""
 import csv
 import json
+import re
 import subprocess
 import sys
+from importlib import metadata
+from pathlib import Path
 
 import pytest
+from PIL import Image
 
 import slosh_pin as sp
 from slosh_pin import paper
+
+ROOT = Path(__file__).resolve().parent.parent
 
 
 def run(*args, cwd=None):
@@ -104,6 +110,28 @@ def test_help_explains_units():
         assert r.returncode == 0 and "rpm" in r.stdout and "N m s/rad" in r.stdout
 
 
+NUMBER = re.compile(r"\d+(?:\.\d+)?(?:e[-+]?\d+)?")
+
+
+def check_report(out):
+    """report.md opens with its provenance, embeds every figure beside its table, and states every
+    number the figures' legends print (kept in each PNG's "Description"); report.html stands alone."""
+    report = (out / "report.md").read_text()
+    head = report.split("## Summary")[0]
+    assert "## Provenance" in head and f"slosh_pin: `{metadata.version('slosh_pin')}`" in head
+    commit = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True, text=True)
+    if commit.returncode == 0:
+        assert f"git commit: `{commit.stdout.strip()}" in head
+    embedded = re.findall(r"^!\[[^\]]+\]\(([^)]+\.png)\)$", report, re.M)
+    assert sorted(embedded) == sorted(n for n in paper.OUTPUTS if n.endswith(".png")) and len(embedded) >= 4
+    stated = set(NUMBER.findall(report))
+    for name in embedded:
+        legend = Image.open(out / name).text["Description"]
+        assert legend and set(NUMBER.findall(legend)) <= stated, (name, set(NUMBER.findall(legend)) - stated)
+    page = (out / "report.html").read_text()
+    assert page.count("<img ") == len(embedded) and not re.search(r"""(src|href)=["'](?!data:)""", page)
+
+
 def test_paper_writes_everything(tmp_path):
     out = tmp_path / "paper"
     r = run("paper", "--out", str(out), "--workers", "2")
@@ -119,6 +147,7 @@ def test_paper_writes_everything(tmp_path):
     assert "k_c = 9.878 N m/rad" in report
     rows = list(csv.DictReader(open(out / "table1.csv")))
     assert [round(float(r["c_F"]), 4) for r in rows] == [12.4657, 14.3836, 16.3014]
+    check_report(out)
     # a second run into its own folder is allowed; a folder with the user's files is refused
     (tmp_path / "mine").mkdir()
     (tmp_path / "mine" / "notes.txt").write_text("mine")

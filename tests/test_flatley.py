@@ -1,7 +1,7 @@
 """Table 1 (Flatley's maximum-dissipation slug) and the tank fill fraction, to the paper's digits."""
 import pytest
 
-from slosh_pin.builder import TRIANA_ISPIN, TRIANA_IT, TRIANA_PROPELLANT, TRIANA_TANK_RADIUS
+from slosh_pin.stacks import TRIANA_ISPIN, TRIANA_IT, TRIANA_PROPELLANT, TRIANA_TANK_RADIUS
 from slosh_pin.flatley import flatley_damping, flatley_tau_min
 from slosh_pin.tank import fill_fraction, segment_volume, slug_inertia
 from slosh_pin.units import rpm_to_rad_s

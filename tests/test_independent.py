@@ -49,7 +49,7 @@ import numpy as np
 import pytest
 
 import slosh_pin as sp
-from slosh_pin import builder
+from slosh_pin import stacks
 from slosh_pin.dynamics import Dynamics
 
 # --- The paper's numbers (London 2001; issue 2 section 5), typed in again on purpose ---------------
@@ -423,7 +423,7 @@ def test_builder_variants_match_own_model(name, tmp_path):
     with the same choice (so the README's sensitivity table is right, whatever the paper meant)."""
     kw_builder, kw_own = VARIANTS[name]
     path = tmp_path / "variant.urdf"
-    path.write_text(builder.triana_pendulum(**kw_builder))
+    path.write_text(stacks.triana_pendulum(**kw_builder))
     lin = sp.linearize(sp.load(path), 60)
     tau, freq, _ = pendulum_linear(triana_pendulum_params(**kw_own))
     assert lin.tau_s == pytest.approx(tau, rel=1e-6)

@@ -6,17 +6,17 @@ import numpy as np
 import pytest
 
 import slosh_pin as sp
-from slosh_pin import builder
+from slosh_pin import stacks
 from slosh_pin.spin import stack_axes
 
 
-@pytest.mark.parametrize("name", sorted(builder.BUNDLED))
+@pytest.mark.parametrize("name", sorted(stacks.BUNDLED))
 def test_committed_file_is_what_the_builder_writes(name):
-    assert sp.models.path(name).read_text() == builder.BUNDLED[name]()
+    assert sp.models.path(name).read_text() == stacks.BUNDLED[name]()
 
 
 def test_registry_lists_every_bundled_model():
-    assert sp.models.names() == sorted(builder.BUNDLED)
+    assert sp.models.names() == sorted(stacks.BUNDLED)
 
 
 @pytest.mark.parametrize("name", ["triana_pendulum", "triana_slug"])
@@ -54,7 +54,7 @@ def test_fuse_inertias(name, i_spin, i_t):
 
 
 def test_fuse_slug_inertia_from_houghton():
-    assert builder.fuse_slug_inertia() == pytest.approx(0.853, abs=5e-4)
+    assert stacks.fuse_slug_inertia() == pytest.approx(0.853, abs=5e-4)
 
 
 def test_models_load_from_any_directory(tmp_path, monkeypatch):

@@ -25,7 +25,7 @@ import pinocchio as pin
 import pytest
 
 import slosh_pin as sp
-from slosh_pin import builder, mjcf
+from slosh_pin import mjcf, stacks
 from slosh_pin.builder import Pendulum, RigidPart, Slug, core_for_totals, write_urdf
 from slosh_pin.dynamics import Dynamics
 from slosh_pin.pivot import pivot_torque, pivots_of
@@ -60,8 +60,8 @@ def triana_disc() -> str:
     The bundled literal reading (transverse 0, spin 0.35 kg m^2) violates the triangle inequality:
     MuJoCo refuses it (test_impossible_inertia_is_refused). The disc is the nearest physical stack.
     """
-    spin = builder.TRIANA_IO / builder.TRIANA_PROPELLANT * builder.TRIANA_M2
-    return builder.triana_pendulum(pendulum_transverse=spin / 2, pendulum_spin=spin)
+    spin = stacks.TRIANA_IO / stacks.TRIANA_PROPELLANT * stacks.TRIANA_M2
+    return stacks.triana_pendulum(pendulum_transverse=spin / 2, pendulum_spin=spin)
 
 
 def two_pendulums_and_slug() -> str:
@@ -93,7 +93,7 @@ def radial_ring(n: int, oblate: bool = False) -> str:
 
 STACKS = {
     "triana_disc": triana_disc,
-    "triana_slug": builder.triana_slug,
+    "triana_slug": stacks.triana_slug,
     "two_pendulums_slug": two_pendulums_and_slug,
     "ring4": lambda: radial_ring(4),
     "ring3_oblate": lambda: radial_ring(3, oblate=True),
@@ -121,7 +121,7 @@ def test_module_does_not_import_mujoco():
 
 def test_impossible_inertia_is_refused(tmp_path):
     p = tmp_path / "literal.urdf"
-    p.write_text(builder.triana_pendulum(pendulum_transverse=0.0))
+    p.write_text(stacks.triana_pendulum(pendulum_transverse=0.0))
     with pytest.raises(sp.SloshModelError, match=r"literal.urdf: link 'pendulum' <inertial>.*triangle"):
         mjcf.to_mjcf(p)
 

@@ -4,7 +4,7 @@ import pytest
 from scipy.optimize import minimize_scalar
 
 import slosh_pin as sp
-from slosh_pin import builder
+from slosh_pin import builder, stacks
 
 # Table 2, "Time Constant, s from General Model" (60 rpm)
 TABLE_2 = {"fuse_prefire": 2164.0, "fuse_burnout": 1065.0, "fuse_separation": 830.0}
@@ -64,7 +64,7 @@ def test_fig6_lower_stiffness_shorter_tau(triana_pendulum):
 def test_swirl_suppressed_by_small_spin_inertia(tmp_path):
     """Near-zero pendulum inertia about its own axis: less dissipation, a longer tau (paper)."""
     path = tmp_path / "small_spin.urdf"
-    path.write_text(builder.triana_pendulum(pendulum_spin=1e-6))
+    path.write_text(stacks.triana_pendulum(pendulum_spin=1e-6))
     nominal = sp.time_constant(sp.load("triana_pendulum"), 60).tau_s
     assert sp.time_constant(sp.load(path), 60).tau_s > 1.2 * nominal
 

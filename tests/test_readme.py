@@ -6,7 +6,7 @@ from pathlib import Path
 import pytest
 
 import slosh_pin as sp
-from slosh_pin import builder, paper
+from slosh_pin import paper, stacks
 from slosh_pin.flatley import flatley_damping, flatley_tau_min
 from slosh_pin.sweep import minimum, sweep
 from slosh_pin.tank import fill_fraction, slug_inertia
@@ -50,8 +50,8 @@ def test_readme_paper_table(bundled_time_constants):
     """Rebuild the README's summary table from the engine and compare it character for character."""
     slug = sp.load("triana_slug")
     ax = sp.stack_axes(slug)
-    i_ss = slug_inertia(builder.TRIANA_PROPELLANT, builder.TRIANA_TANK_RADIUS)
-    res = {"fill": fill_fraction(145.0, 1000.0, builder.TRIANA_TANK_RADIUS), "table1": [], "table2": []}
+    i_ss = slug_inertia(stacks.TRIANA_PROPELLANT, stacks.TRIANA_TANK_RADIUS)
+    res = {"fill": fill_fraction(145.0, 1000.0, stacks.TRIANA_TANK_RADIUS), "table1": [], "table2": []}
     for rpm in (52, 60, 68):
         w = rpm_to_rad_s(rpm)
         res["table1"].append({"rpm": rpm, "c_F": flatley_damping(i_ss, ax.i_spin, ax.i_transverse[0], w),
@@ -67,16 +67,16 @@ def test_readme_paper_table(bundled_time_constants):
 
 
 def test_readme_sensitivity_table(tmp_path):
-    table = DOCS["docs/validation.md"].split("## Sensitivity")[1].split("\n\n`slosh_pin.builder")[0]
+    table = DOCS["docs/validation.md"].split("## Sensitivity")[1].split("\n\n`slosh_pin.stacks")[0]
     rows = [r for r in table.splitlines() if r.startswith("| ") and not r.startswith("| variant")]
-    share = builder.TRIANA_IO / builder.TRIANA_PROPELLANT * builder.TRIANA_M2
+    share = stacks.TRIANA_IO / stacks.TRIANA_PROPELLANT * stacks.TRIANA_M2
     variants = [{}, {"pendulum_transverse": share}, {"pendulum_transverse": share / 2},
-                {"pivot_above": True}, {"pendulum_spin": 1e-9}, {"pendulum_spin": builder.TRIANA_IO}]
+                {"pivot_above": True}, {"pendulum_spin": 1e-9}, {"pendulum_spin": stacks.TRIANA_IO}]
     assert len(rows) == len(variants)
     for row, kw in zip(rows, variants):
         nominal, worst = (float(x) for x in row.strip("| ").split(" | ")[1:])
         path = tmp_path / "variant.urdf"
-        path.write_text(builder.triana_pendulum(**kw))
+        path.write_text(stacks.triana_pendulum(**kw))
         sm = sp.load(path)
         assert round(sp.time_constant(sm, 60).tau_s, 1) == nominal
         assert round(minimum(sweep(sm, {"tank_pivot.damping": "0.5:100:120:log"}, workers=1))["tau_s"], 1) == worst

@@ -17,7 +17,7 @@ import pinocchio as pin
 import pytest
 
 import slosh_pin as sp
-from slosh_pin import builder, linear
+from slosh_pin import linear, stacks
 from slosh_pin.builder import Pendulum, core_for_totals, write_urdf
 from slosh_pin.equilibrium import escape_saddle, potential_curvature, relative_equilibrium
 from slosh_pin.spin import stack_axes, steady_spin_velocity
@@ -27,11 +27,11 @@ W = 2 * math.pi
 
 def critical_stiffness(w: float) -> float:
     """k_c (N m/rad) of the literal Triana pendulum (module doc), from the paper's numbers."""
-    m, a_z = builder.TRIANA_M2, -builder.TRIANA_L2
-    i_t, i_s = 0.0, builder.TRIANA_IO / builder.TRIANA_PROPELLANT * m
-    z_b = builder.TRIANA_TANK_Z - builder.TRIANA_H1 - builder.TRIANA_CM_Z + a_z
-    big_t, big_s = builder.TRIANA_IT, builder.TRIANA_ISPIN
-    b = (m * a_z**2 * (1 - m / builder.TRIANA_MASS) + i_t - i_s
+    m, a_z = stacks.TRIANA_M2, -stacks.TRIANA_L2
+    i_t, i_s = 0.0, stacks.TRIANA_IO / stacks.TRIANA_PROPELLANT * m
+    z_b = stacks.TRIANA_TANK_Z - stacks.TRIANA_H1 - stacks.TRIANA_CM_Z + a_z
+    big_t, big_s = stacks.TRIANA_IT, stacks.TRIANA_ISPIN
+    b = (m * a_z**2 * (1 - m / stacks.TRIANA_MASS) + i_t - i_s
          - (m * a_z * z_b + i_t - i_s) ** 2 / (big_t - big_s))
     return w * w * b
 
@@ -120,8 +120,8 @@ def test_lightly_damped_pendulum_still_tips(triana_pendulum):
 
 
 def _urdf(tmp_path, name, tanks):
-    core = core_for_totals("core", builder.TRIANA_MASS, (0, 0, builder.TRIANA_CM_Z),
-                           (builder.TRIANA_IT, builder.TRIANA_IT, builder.TRIANA_ISPIN), tanks)
+    core = core_for_totals("core", stacks.TRIANA_MASS, (0, 0, stacks.TRIANA_CM_Z),
+                           (stacks.TRIANA_IT, stacks.TRIANA_IT, stacks.TRIANA_ISPIN), tanks)
     path = tmp_path / f"{name}.urdf"
     path.write_text(write_urdf(name, core, tanks))
     return sp.load(path)
@@ -131,7 +131,7 @@ def test_tipping_to_nowhere(tmp_path):
     """Four soft radial pendulums pointing inward tip over to the spring's 180 deg cut: no time constant
     (clear error naming the body), but refuse_unstable=False returns the linearisation with its growing
     modes, and simulate still runs (independent review)."""
-    tanks = [Pendulum(f"p{i}", f"l{i}", (0.6 * math.cos(a), 0.6 * math.sin(a), builder.TRIANA_CM_Z),
+    tanks = [Pendulum(f"p{i}", f"l{i}", (0.6 * math.cos(a), 0.6 * math.sin(a), stacks.TRIANA_CM_Z),
                       (-0.1 * math.cos(a), -0.1 * math.sin(a), 0.0), 20.0, (0.01,) * 3, (5.0, 5.0, 0.0),
                       (4.569,) * 3) for i, a in enumerate(np.arange(4) * math.pi / 2)]
     sm = _urdf(tmp_path, "inward", tanks)
@@ -147,10 +147,10 @@ def test_mirror_poses_give_the_worst_case(tmp_path):
     """An on-axis soft pendulum beside a radial one tips to either of two mirror poses, equally low in
     V_w, that the spin sense tells apart: linearize reports the shorter time constant (independent
     review: 208.6 vs 203.4 s)."""
-    z = builder.TRIANA_TANK_Z - builder.TRIANA_H1
-    tanks = [Pendulum("axial", "bob", (0, 0, z), (0, 0, -builder.TRIANA_L2), 49.44, (0.01, 0.01, 0.35),
+    z = stacks.TRIANA_TANK_Z - stacks.TRIANA_H1
+    tanks = [Pendulum("axial", "bob", (0, 0, z), (0, 0, -stacks.TRIANA_L2), 49.44, (0.01, 0.01, 0.35),
                       (5.0, 5.0, 0.0), (4.569,) * 3),
-             Pendulum("radial", "side", (0.8, 0, builder.TRIANA_CM_Z), (0.3, 0, 0), 60.0, (0.01, 0.01, 0.35),
+             Pendulum("radial", "side", (0.8, 0, stacks.TRIANA_CM_Z), (0.3, 0, 0), 60.0, (0.01, 0.01, 0.35),
                       (3.0, 3.0, 0.0), (4.569,) * 3)]
     sm = _urdf(tmp_path, "mirror", tanks)
     eq = relative_equilibrium(sm, w=W)
@@ -166,7 +166,7 @@ def test_tipping_with_a_near_zero_spin_inertia(tmp_path):
     balance is judged by the pivot torques, not only by accelerations that a 1e-9 inertia blows up;
     independent review: 60 rpm failed where 2 pi rad/s passed), and at the same angle for both."""
     path = tmp_path / "tiny_spin.urdf"
-    path.write_text(builder.triana_pendulum(pendulum_spin=1e-9))
+    path.write_text(stacks.triana_pendulum(pendulum_spin=1e-9))
     sm = with_k(sp.load(path), 5.0)
     a, b = sp.linearize(sm, 60), linear.linearize(sm, w=W)
     assert a.equilibrium.deflection_deg[0] == pytest.approx(73.42, abs=0.01)
@@ -179,11 +179,11 @@ def test_tipping_of_a_tiny_pendulum(tmp_path):
     that tends to a limit as f -> 0 (its pull on the stack vanishes): 54.302 deg for f = 2e-5, 6e-6 and
     2e-8 alike. The descent judges balance by the body's own torque scale (independent review: a
     stack-sized tolerance stopped a 3e-4 kg pendulum at 6e-8 deg)."""
-    z = builder.TRIANA_TANK_Z - builder.TRIANA_H1
+    z = stacks.TRIANA_TANK_Z - stacks.TRIANA_H1
     angles = []
     for m in (1e-3, 3e-4, 1e-6):
         f = m / 49.44
-        tanks = [Pendulum("axial", "bob", (0, 0, z), (0, 0, -builder.TRIANA_L2), m, (0.01 * f, 0.01 * f, 0.35 * f),
+        tanks = [Pendulum("axial", "bob", (0, 0, z), (0, 0, -stacks.TRIANA_L2), m, (0.01 * f, 0.01 * f, 0.35 * f),
                           (5.0, 5.0, 0.0), (4.569 * f,) * 3)]
         sm = _urdf(tmp_path, f"tiny{len(angles)}", tanks)
         k_c = -potential_curvature(sm.with_params(axial_stiffness=(0.0, 0.0, 0.0)), w=W).min()
@@ -200,7 +200,7 @@ def test_tipping_beside_a_very_stiff_mode(tmp_path):
     taus = []
     for spin in (1e-6, 1e-12):
         path = tmp_path / f"spin{spin:g}.urdf"
-        path.write_text(builder.triana_pendulum(pendulum_spin=spin))
+        path.write_text(stacks.triana_pendulum(pendulum_spin=spin))
         lin = sp.linearize(with_k(sp.load(path), 15.0), 60)
         assert lin.fastest_rate > 1e6 and lin.equilibrium.deflection_deg[0] == pytest.approx(45.27, abs=0.01)
         taus.append(lin.tau_s)

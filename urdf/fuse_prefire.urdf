@@ -1,7 +1,7 @@
 <?xml version="1.0"?>
 <!--
 FUSE spacecraft, prefire: spherical-slug model, London 2001 Table 2 (60 rpm).
-Written by slosh_pin.builder; do not edit. Origin at the system CM, z along spin.
+Written by slosh_pin.stacks; do not edit. Origin at the system CM, z along spin.
  Ispin = 885, IT = 4602 kg m^2 (Table 2); Houghton's time constant 2126 s
  Iss = 0.85289 kg m^2: NOT given in the paper; derived by inverting Flatley's
    tau_min = 2 IT^2/(Iss w (IT - Ispin)) on Houghton's three time constants (mean; they agree to 0.04%)

@@ -1,7 +1,7 @@
 <?xml version="1.0"?>
 <!--
 Triana stack (Observatory + GUS + STAR-48), London 2001, "A fully coupled multi-rigid-body
-fuel slosh dynamics model applied to the Triana stack". Written by slosh_pin.builder; do not edit.
+fuel slosh dynamics model applied to the Triana stack". Written by slosh_pin.stacks; do not edit.
 Frame: SAS, origin at the separation plane (SEP) on the SRM centreline, z along the spin axis.
  stack mass 2989 kg; principal inertia about the system CM: IT = 1843.5195, Ispin = 575.4170 kg m^2
  system CM 0.55613 m from SEP; tank centre 1.47617 m from SEP (section "A Pendulum Slosh Model")
