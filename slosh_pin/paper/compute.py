@@ -142,7 +142,7 @@ def _tipping_k(sm) -> float:
     """k_c (N m/rad) at 60 rpm: below it the on-axis pendulum tips over (docs, "Spin stability"):
     V_w'' = k - k_c in tilt, so k_c is minus the curvature with the spring removed."""
     free = sm.with_params(tank_pivot_stiffness=(0.0, 0.0, 0.0))
-    return float(-potential_curvature(free, rpm_to_rad_s(60)).min())
+    return float(-potential_curvature(free, w=rpm_to_rad_s(60)).min())
 
 
 def fig6(cx: Context, no_swirl) -> dict:
