@@ -16,7 +16,7 @@ from .. import stacks
 from ..equilibrium import potential_curvature
 from ..fit import fit_time_constant
 from ..flatley import flatley_damping, flatley_tau_min
-from ..models import resolve
+from ..models import load
 from ..simulate import simulate
 from ..slug2body import simulate_slug_2body
 from ..spin import stack_axes
@@ -24,7 +24,6 @@ from ..sweep import minimum, sweep
 from ..tank import fill_fraction, slug_inertia
 from ..timeconst import time_constant
 from ..units import rpm_to_rad_s
-from ..urdf import load_urdf
 
 #: Fig. 4's long pendulum run (s): long enough to show the growth, beyond the tables' 600 s fit.
 FIG4_PENDULUM_S = 1500.0
@@ -56,12 +55,6 @@ def context(workers: int | None = None, progress: bool = False) -> Context:
     ax = stack_axes(slug)
     return Context(load("triana_pendulum"), slug, ax, ax.i_transverse[0], ax.i_spin,
                    slug_inertia(stacks.TRIANA_PROPELLANT, stacks.TRIANA_TANK_RADIUS), workers, progress)
-
-
-def load(model: str | Path):
-    """A bundled model by name, or a URDF path (as :func:`slosh_pin.load`)."""
-    p = resolve(model)
-    return load_urdf(p, name=p.stem)
 
 
 def _variant(folder: Path, name: str, text: str):
