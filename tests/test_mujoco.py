@@ -25,7 +25,8 @@ import pinocchio as pin
 import pytest
 
 import slosh_pin as sp
-from slosh_pin import mjcf, stacks
+from slosh_pin import mjcf
+from slosh_pin import stacks as spacecraft  # (a fixture below is named "stacks")
 from slosh_pin.builder import Pendulum, RigidPart, Slug, core_for_totals, write_urdf
 from slosh_pin.dynamics import Dynamics
 from slosh_pin.pivot import pivot_torque, pivots_of
@@ -60,8 +61,8 @@ def triana_disc() -> str:
     The bundled literal reading (transverse 0, spin 0.35 kg m^2) violates the triangle inequality:
     MuJoCo refuses it (test_impossible_inertia_is_refused). The disc is the nearest physical stack.
     """
-    spin = stacks.TRIANA_IO / stacks.TRIANA_PROPELLANT * stacks.TRIANA_M2
-    return stacks.triana_pendulum(pendulum_transverse=spin / 2, pendulum_spin=spin)
+    spin = spacecraft.TRIANA_IO / spacecraft.TRIANA_PROPELLANT * spacecraft.TRIANA_M2
+    return spacecraft.triana_pendulum(pendulum_transverse=spin / 2, pendulum_spin=spin)
 
 
 def two_pendulums_and_slug() -> str:
@@ -93,7 +94,7 @@ def radial_ring(n: int, oblate: bool = False) -> str:
 
 STACKS = {
     "triana_disc": triana_disc,
-    "triana_slug": stacks.triana_slug,
+    "triana_slug": spacecraft.triana_slug,
     "two_pendulums_slug": two_pendulums_and_slug,
     "ring4": lambda: radial_ring(4),
     "ring3_oblate": lambda: radial_ring(3, oblate=True),
@@ -121,7 +122,7 @@ def test_module_does_not_import_mujoco():
 
 def test_impossible_inertia_is_refused(tmp_path):
     p = tmp_path / "literal.urdf"
-    p.write_text(stacks.triana_pendulum(pendulum_transverse=0.0))
+    p.write_text(spacecraft.triana_pendulum(pendulum_transverse=0.0))
     with pytest.raises(sp.SloshModelError, match=r"literal.urdf: link 'pendulum' <inertial>.*triangle"):
         mjcf.to_mjcf(p)
 

@@ -22,6 +22,8 @@ def test_provenance_names_versions_commit_and_command():
     assert prov["pin (Pinocchio)"] == pin.__version__ and prov["numpy"] == np.__version__
     assert prov["Python"] == platform.python_version()
     assert prov["command"] == "slosh-pin paper --out 'my out'"  # no local folder, quoted as a shell would
+    main = Path(report.__file__).resolve().parent.parent / "__main__.py"
+    assert report.provenance([str(main), "paper"])["command"] == "python -m slosh_pin paper"
     head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True, text=True)
     if head.returncode == 0:
         assert prov["git commit"].split()[0] == head.stdout.strip()

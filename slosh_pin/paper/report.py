@@ -65,8 +65,15 @@ def provenance(argv: list[str] | None = None) -> dict[str, str]:
 
 
 def _command(argv: list[str]) -> str:
-    """The command line, its program named without the local folder it was run from."""
-    return shlex.join([Path(argv[0]).name, *argv[1:]]) if argv else ""
+    """The command line, its program named without the local folder it was run from (a package's
+    ``__main__.py`` as ``python -m PACKAGE``)."""
+    if not argv:
+        return ""
+    prog = Path(argv[0])
+    if prog.name == "__main__.py" and prog.resolve().parent.is_relative_to(PACKAGE_DIR):
+        package = ".".join(prog.resolve().parent.relative_to(PACKAGE_DIR.parent).parts)
+        return shlex.join(["python", "-m", package, *argv[1:]])
+    return shlex.join([prog.name, *argv[1:]])
 
 
 def _table(header: list[str], rows: list[list]) -> list[str]:
