@@ -89,6 +89,19 @@ def check_target(path: str | os.PathLike, label: str = "") -> Path:
     return p
 
 
+def make_folder(path: str | os.PathLike, label: str = "") -> Path:
+    """``path`` as an existing folder (created with its parents if missing); a one-line
+    SloshModelError if it exists as something else or cannot be created."""
+    p = Path(path)
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+    except FileExistsError:
+        raise SloshModelError(f"{label}{' ' if label else ''}{p}: exists and is not a directory") from None
+    except OSError as e:
+        raise fail(p, label, e) from None
+    return p
+
+
 def _mode() -> int:
     """The permission bits a plain ``open(path, "w")`` would give (0o666 less the umask; mkstemp's
     own 0o600 would hide outputs from the user's group). Python can read the umask only by setting it."""

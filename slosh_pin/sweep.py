@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from . import files
 from .errors import SloshModelError
 from .models import load
 from .steady import SteadySpin
@@ -308,14 +309,17 @@ def minimum(rows: list[dict]) -> dict | None:
     return min(ok, key=lambda r: r["tau_s"]) if ok else None
 
 
-def write_csv(rows: list[dict], path: str | Path) -> None:
-    """Tidy CSV: one row per point, every varied/fixed value, method, tau_s, frequency_rad_s, error."""
+def write_csv(rows: list[dict], path) -> None:
+    """Tidy CSV: one row per point, every varied/fixed value, method, tau_s, frequency_rad_s, error.
+    ``path``: a file name (written safely, :mod:`slosh_pin.files`) or an open text file (newline="")."""
+    if not hasattr(path, "write"):
+        with files.Batch() as b:
+            return write_csv(rows, b.open(path, newline=""))
     keys = list(dict.fromkeys(k for r in rows for k in r))
-    with open(path, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=keys)
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in r.items()})
+    w = csv.DictWriter(path, fieldnames=keys)
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in r.items()})
 
 
 def read_csv(path: str | Path) -> list[dict]:

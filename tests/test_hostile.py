@@ -481,3 +481,56 @@ def test_view_on_a_full_disk_leaves_nothing(tiny_fs):
     r = cli("view", "triana_pendulum", "--html", tiny_fs / "v.html", "--duration", "5")
     one_line_error(r, "--html", "No space left on device")
     assert list(tiny_fs.iterdir()) == []
+
+
+# --- findings 1, 7, 11 in the other commands -------------------------------------------------------
+
+def test_sweep_follows_no_planted_link(tmp_path):
+    """Links planted at the old fixed scratch names are left alone; a link at the final name is
+    refused (before the sweep runs); nothing outside --out changes."""
+    out, victim = tmp_path / "out", tmp_path / "victim"
+    out.mkdir()
+    victim.write_text("precious")
+    for name in (".sweep_rpm.csv.tmp", ".sweep_rpm.tmp.png"):
+        (out / name).symlink_to(victim)
+    r = cli("sweep", "triana_pendulum", "--vary", "rpm", "--values", "50,60", "--out", out)
+    assert r.returncode == 0, r.stderr
+    assert victim.read_text() == "precious" and (out / "sweep_rpm.csv").is_file()
+    assert not (out / "sweep_rpm.csv").is_symlink() and _leftovers(out) == [".sweep_rpm.csv.tmp"]  # ours: gone
+    (out / "sweep_rpm.png").unlink()
+    (out / "sweep_rpm.png").symlink_to(victim)
+    one_line_error(cli("sweep", "triana_pendulum", "--vary", "rpm", "--values", "50,60", "--out", out),
+                   "sweep_rpm.png: is a symbolic link")
+    assert victim.read_text() == "precious"
+
+
+@pytest.mark.parametrize("where", ["/proc/x", "missing/dir/v.html", "m" * 300 + ".html", "/dev/full"])
+def test_write_failures_are_one_line(tmp_path, where):
+    """--out and --html that cannot be written: exit 2, one line naming the path and the reason, and
+    no file left behind."""
+    target = where if where.startswith("/") else tmp_path / where
+    if where.endswith(".html") or where == "/dev/full":
+        r = cli("view", "triana_pendulum", "--html", target, "--duration", "2", "--force")
+    else:
+        r = cli("sweep", "triana_pendulum", "--vary", "rpm", "--values", "60", "--out", target)
+    one_line_error(r, str(target)[:60])
+    assert [p.name for p in tmp_path.iterdir()] == []
+
+
+def test_rigid_stack_has_no_time_constant(tmp_path):
+    p = tmp_path / "rigid.urdf"
+    p.write_text('<robot name="rigid"><link name="core"><inertial><mass value="3000"/>'
+                 '<inertia ixx="1800" iyy="1800" izz="600"/></inertial></link></robot>')
+    for extra in ((), ("--json",)):
+        one_line_error(cli("timeconst", p, *extra), "no slosh body: no time constant")
+
+
+def test_json_is_valid_and_a_closed_pipe_is_quiet(tmp_path):
+    import json
+    r = cli("timeconst", "triana_pendulum", "--json")
+    assert json.loads(r.stdout, parse_constant=lambda c: pytest.fail(f"invalid JSON constant {c}"))
+    code = f"{_MAIN.replace('sys.argv[1:]', repr(['timeconst', 'triana_pendulum', '--json']))}"
+    p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    p.stdout.close()  # as `| head -c0` does
+    err = p.stderr.read().decode()
+    assert p.wait(timeout=120) == 0 and err == "", err

@@ -5,6 +5,7 @@ prints the usage and the commands on stderr and exits 2.
 """
 from __future__ import annotations
 
+import os
 import platform
 import sys
 
@@ -42,12 +43,24 @@ def main(argv=None) -> int:
         if args.command is None:  # a bare slosh-pin: the usage and the commands, as a usage error
             parser.print_help(sys.stderr)
             return 2
-        return args.func(args)
+        code = args.func(args)
+        sys.stdout.flush()  # here, so that a closed pipe is caught below, not at interpreter exit
+        return code
     except SloshModelError as e:
         print(f"slosh-pin: error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         return 130
+    except BrokenPipeError:  # the reader closed our output (| head): stop quietly, as cat would
+        quiet_stdout()
+        return 0
+
+
+def quiet_stdout() -> None:
+    """Point stdout at /dev/null, so that Python's own flush at exit does not fail again."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+    os.close(devnull)
 
 
 __all__ = ["main", "build_parser", "version", "UsageError", "add_model_options", "model_from_args",

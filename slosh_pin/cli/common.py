@@ -4,7 +4,7 @@ from __future__ import annotations
 import argparse
 
 from ..models import load, names
-from ..errors import SloshModelError
+from ..errors import NUMBER, SloshModelError
 
 UNITS = ("Units: SI (kg, m, s, rad, N m); spin rate in rpm; stiffness N m/rad, damping N m s/rad; "
          "time constants in s (negative = nutation decays); frequencies in rad/s (body frame).")
@@ -49,10 +49,10 @@ def parse_set(items: list[str] | None) -> dict[str, dict]:
 
 
 def number(text: str, where: str) -> float:
-    try:
-        return float(text)
-    except ValueError:
-        raise UsageError(f"{where}: {text!r} is not a number") from None
+    """``text`` in the one number syntax (:data:`slosh_pin.errors.NUMBER`) as a float."""
+    if not NUMBER.fullmatch(text.strip()):
+        raise UsageError(f"{where}: {text!r} is not a number")
+    return float(text)
 
 
 def add_model_options(p: argparse.ArgumentParser, simulate: bool = True,

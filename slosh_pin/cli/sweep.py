@@ -1,12 +1,12 @@
 """``slosh-pin sweep MODEL --vary NAME --values SPEC``: the time constant over one or two parameters."""
 from __future__ import annotations
 
-import os
 import sys
 from pathlib import Path
 
 import numpy as np
 
+from .. import files
 from ..sweep import minimum, parse_values, sweep, write_csv
 from ..timeconst import SIM_DURATION
 from .common import UNITS, UsageError, add_model_options, load_base, number
@@ -61,21 +61,18 @@ def run(args) -> int:
     out = Path(args.out)
     stem = "sweep_" + "_".join(n.replace(".", "-") for n in vary)
     csv_path, png_path = out / f"{stem}.csv", out / f"{stem}.png"
+    if out.is_dir():  # refuse a planted link or special file now, not after the sweep has run
+        files.check_target(csv_path, "--out")
+        files.check_target(png_path, "--out")
     rows = sweep(sm, vary, rpm=args.rpm, method=args.method, fixed=fixed, workers=args.workers,
                  dask=args.dask, progress=sys.stderr.isatty(), **opts)
-    if out.exists() and not out.is_dir():
-        raise UsageError(f"--out {out}: exists and is not a directory")
-    out.mkdir(parents=True, exist_ok=True)
-    # write beside the targets, then rename: an interrupted run leaves no half-written CSV or PNG
-    tmp_csv, tmp_png = out / f".{stem}.csv.tmp", out / f".{stem}.tmp.png"
-    try:
-        write_csv(rows, tmp_csv)
-        plot_sweep(rows, list(vary), args, tmp_png, sm.name)
-        os.replace(tmp_csv, csv_path)
-        os.replace(tmp_png, png_path)
-    finally:
-        for t in (tmp_csv, tmp_png):
-            t.unlink(missing_ok=True)
+    files.make_folder(out, "--out")
+    # both through files.Batch: fresh unpredictable names beside the targets, renamed in together at
+    # the end; an interrupted or failed run leaves no half-written CSV or PNG, a planted link is not
+    # followed, and a target that is a symlink or not a regular file is refused
+    with files.Batch("--out") as batch:
+        write_csv(rows, batch.open(csv_path, newline=""))
+        plot_sweep(rows, list(vary), args, batch.open(png_path, "wb"), sm.name)
     failed = [r for r in rows if r["error"]]
     best = minimum(rows)
     print(f"wrote {csv_path} and {png_path} ({len(rows)} points, {len(failed)} failed)")
@@ -116,5 +113,5 @@ def plot_sweep(rows, names, args, path, model_name) -> None:
     ax.set_title(f"{model_name}: {args.method}, {args.rpm:g} rpm")
     ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=120, format="png")
     plt.close(fig)

@@ -5,12 +5,18 @@ import json
 import math
 import sys
 
+from ..errors import SloshModelError
 from ..steady import SteadySpin
 from ..timeconst import SIM_DURATION, time_constants
 from .common import UNITS, add_model_options, model_from_args
 
 #: Angles (deg) below this print as 0: rounding residue of an equilibrium search, not a deflection.
 ZERO_DEG = 1e-9
+
+
+def _json_number(x: float) -> float | None:
+    """JSON has no inf or NaN (json.dumps would write the invalid ``Infinity``): null instead."""
+    return float(x) if math.isfinite(x) else None
 
 
 def register(sub) -> None:
@@ -30,6 +36,9 @@ def shown_deg(x: float) -> float:
 
 def run(args) -> int:
     sm = model_from_args(args)
+    if not sm.slosh:
+        raise SloshModelError(f"{sm.source}: no slosh body: no time constant (a rigid spinner's "
+                              "nutation neither grows nor decays)")
     duration = args.duration if args.duration is not None else SIM_DURATION
     res = time_constants(sm, args.rpm, args.method, nutation_deg=args.nutation_deg, duration=duration,
                          progress=not args.json and sys.stderr.isatty())
@@ -40,7 +49,7 @@ def run(args) -> int:
                   if eq.deflected else {})
     tilt = shown_deg(math.degrees(math.acos(min(1.0, abs(eq.axes.spin[2])))))
     if args.json:
-        print(json.dumps(as_json(args, sm, res, deflection, duration)))
+        print(json.dumps(as_json(args, sm, res, deflection, duration), allow_nan=False))
         return 0
     for r in res:
         kind = "grows" if r.tau_s > 0 else "decays"
@@ -64,6 +73,6 @@ def as_json(args, sm, res, deflection: dict, duration: float) -> dict:
               for j in sm.slosh}
     return {"model": sm.name, "source": sm.source, "rpm": args.rpm, "options": options,
             "slosh_joints": joints,
-            "results": [{"method": r.method, "tau_s": r.tau_s, "frequency_rad_s": r.frequency_rad_s}
-                        for r in res],
+            "results": [{"method": r.method, "tau_s": _json_number(r.tau_s),
+                         "frequency_rad_s": _json_number(r.frequency_rad_s)} for r in res],
             "deflection_deg": deflection}
