@@ -2,9 +2,12 @@
 with one line naming what and why; no traceback; nothing written outside what the user asked for;
 nothing left running. Probes that could blow memory run in a subprocess under a 4 GB address-space
 limit."""
+import base64
 import errno
 import io
+import json
 import os
+import re
 import resource
 import stat
 import subprocess
@@ -14,6 +17,7 @@ import zipfile
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 import slosh_pin as sp
@@ -262,7 +266,6 @@ def test_huge_file_refused_unread(tmp_path):
 # --- finding 9: one number syntax, the one Pinocchio's parser reads too ----------------------------
 
 def _pinocchio_mass(path):
-    import pinocchio as pin
     return pin.buildModelFromUrdf(str(path), pin.JointModelFreeFlyer()).inertias[1].mass
 
 
@@ -410,15 +413,11 @@ def _with_mesh(folder: Path, mesh: str) -> Path:
 
 def _page_bytes(page: Path) -> bytes:
     """Every command a page replays, decoded (the page stores them as base64 msgpack)."""
-    import base64
-    import json
-    import re
     cmds = json.loads(re.search(r"var cmds = (\[.*?\]);", page.read_text()).group(1))
     return b"".join(base64.b64decode(c) for c in cmds)
 
 
 def test_page_embeds_only_files_from_the_model_folder(tmp_path):
-    import base64
     secret = tmp_path / "elsewhere" / "secret.obj"
     secret.parent.mkdir()
     secret.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n# SECRET-TOKEN\n")
@@ -526,7 +525,6 @@ def test_rigid_stack_has_no_time_constant(tmp_path):
 
 
 def test_json_is_valid_and_a_closed_pipe_is_quiet(tmp_path):
-    import json
     r = cli("timeconst", "triana_pendulum", "--json")
     assert json.loads(r.stdout, parse_constant=lambda c: pytest.fail(f"invalid JSON constant {c}"))
     code = f"{_MAIN.replace('sys.argv[1:]', repr(['timeconst', 'triana_pendulum', '--json']))}"
