@@ -75,6 +75,7 @@ def test_page_renders_offline_and_the_spin_axis_moves(tmp_path, shots_dir, capsy
     i, j = np.unravel_index(np.argmax(np.linalg.norm(tips[:, None] - tips[None], axis=2)), (len(tips),) * 2)
     i, j = sorted((int(i), int(j)))
     assert np.linalg.norm(tips[i] - tips[j]) > 0.3  # m: 16 deg displayed on a ~2 m arrow
+    target, _ = animate.framing(stage, frames)
 
     with Chromium(CHROMIUM, width=1000, height=750) as b:
         b.open(html.resolve().as_uri(), ready="window.sloshReady === true", timeout=60)
@@ -87,8 +88,9 @@ def test_page_renders_offline_and_the_spin_axis_moves(tmp_path, shots_dir, capsy
             b.evaluate(f"viewer.animator.seek({tp}); viewer.set_dirty(); "
                        "new Promise(r => requestAnimationFrame(() => requestAnimationFrame(() => r(0))))")
             x, y, z, u, v = b.evaluate(_tip_js(stage.length))
-            # the browser shows the state we computed for that time (three.js world is y-up)
-            assert np.allclose([x, -z, y], fr.com + stage.length * fr.spin_axis, atol=2e-3)
+            # the browser shows the state we computed for that time (three.js world is y-up; the scene
+            # is shifted so that the camera's target is at the origin)
+            assert np.allclose([x, -z, y], fr.com + stage.length * fr.spin_axis - target, atol=2e-3)
             assert b.evaluate("viewer.renderer.info.render.triangles") > 100
             png = b.screenshot()
             (shots_dir / f"shot_{k}_t{tp:.2f}s.png").write_bytes(png)

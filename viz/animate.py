@@ -10,11 +10,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
 from ..history import History
-from .scene import Frame, Stage, frame_times
+from .scene import Frame, Stage, frame_times, strobe_periods
 
 ROOT = "slosh"                       # everything of ours lives under /meshcat/slosh
 STACK = f"{ROOT}/stack"              # Pinocchio's visuals: STACK/visuals/<geometry name>
@@ -27,6 +28,11 @@ TRACE_COLOR = 0xF59E0B               # amber
 FPS = 30.0                           # playback key frames per second (at most)
 TRACE_CHUNKS = 400                   # the trace appears (and fades) in at most this many pieces
 TRACE_CONES = 3.0                    # the trace shows the tip's last this many turns around H
+CAMERA_FOV_DEG = 75.0                # meshcat's perspective camera: vertical field of view
+CAMERA_MARGIN = 1.08                 # what is framed fills 1 / this of the view
+CAMERA_ASPECT = 4.0 / 3.0            # the narrowest window framed for (width / height)
+CAMERA_LOW = 0.15                    # share of the view's height kept clear at the bottom (legend)
+EYE = np.array([0.75, -0.50, 0.50])  # direction from the target to the eye (world): side, a little above
 
 
 @dataclass
@@ -78,13 +84,60 @@ def arrow_pose(origin: np.ndarray, direction: np.ndarray) -> np.ndarray:
 
 
 def _camera(vis, target: np.ndarray, distance: float) -> None:
-    """Orbit target at the CM; eye to the side and a little above (meshcat's camera node is y-up)."""
-    tr = np.eye(4)
-    tr[:3, 3] = target
-    vis["/Cameras/default"].set_transform(tr)
-    eye_world = distance * np.array([0.75, -0.50, 0.50])
+    """Frame ``target``: meshcat's orbit controls look at the world origin, so the scene (everything
+    under ROOT) is shifted to put the target there; the eye is ``distance`` away along EYE (meshcat's
+    camera node is y-up)."""
+    shift = np.eye(4)
+    shift[:3, 3] = -np.asarray(target, float)
+    vis[ROOT].set_transform(shift)
+    vis["/Cameras/default"].set_transform(np.eye(4))
+    eye_world = distance * EYE / np.linalg.norm(EYE)
     vis["/Cameras/default/rotated/<object>"].set_property(
         "position", [float(eye_world[0]), float(eye_world[2]), float(-eye_world[1])])
+
+
+def framing(stage: Stage, frames: list, aspect: float = CAMERA_ASPECT) -> tuple[np.ndarray, float]:
+    """Camera target (m) and distance (m) that frame the stack, both arrows and the cone the spin-axis
+    tip sweeps (its widest displayed angle over the frames), seen from EYE with the vertical field of
+    view CAMERA_FOV_DEG in a window ``aspect`` wide per unit height, CAMERA_LOW of the height left
+    clear at the bottom (the legend). The target is slid along the momentum to the nearest fit."""
+    pts = frame_points(stage, frames)
+    mid = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
+    e = EYE / np.linalg.norm(EYE)
+    right = np.cross(-e, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, -e)
+    t = math.tan(math.radians(CAMERA_FOV_DEG / 2)) / CAMERA_MARGIN
+    height = float(np.ptp(pts @ frames[0].momentum))
+
+    def distance(target):  # nearest eye distance with every point inside the view (pinhole camera)
+        rel = pts - target
+        y, x = rel @ up, rel @ right
+        need = np.maximum(np.where(y > 0, y / t, -y / (t * (1.0 - 2.0 * CAMERA_LOW))), np.abs(x) / (t * aspect))
+        return float(np.max(rel @ e + need))
+
+    targets = [mid - s * height * frames[0].momentum for s in np.linspace(-0.25, 0.5, 31)]
+    best = min(targets, key=distance)
+    return best, distance(best)
+
+
+def frame_points(stage: Stage, frames: list) -> np.ndarray:
+    """Points (m, world) bounding what is shown: the stack's end circles widened by its widest tilt
+    from the momentum, the cone circle of the spin-axis tip, and the momentum arrow's tip."""
+    h = frames[0].momentum
+    com = frames[0].com
+    cosines = [float(np.clip(fr.spin_axis @ fr.momentum, -1.0, 1.0)) for fr in frames]
+    theta = min(math.pi / 2, math.acos(min(cosines)))
+    a = np.cross(h, [1.0, 0.0, 0.0] if abs(h[0]) < 0.9 else [0.0, 1.0, 0.0])
+    a /= np.linalg.norm(a)
+    b = np.cross(h, a)
+    ring = np.array([math.cos(p) * a + math.sin(p) * b for p in np.linspace(0, 2 * math.pi, 16, endpoint=False)])
+    com_ax = float(com @ stage.axes.spin)
+    circles = [(z, stage.radius + abs(z) * math.sin(theta)) for z in (stage.bottom - com_ax, stage.top - com_ax)]
+    circles.append((stage.length * math.cos(theta), stage.length * math.sin(theta)))
+    pts = [com + z * h + r * ring for z, r in circles]
+    pts.append((com + 1.12 * stage.length * h)[None, :])
+    return np.vstack(pts)
 
 
 def describe(stage: Stage, hist: History, speed: float, strobe: bool, playback_s: float) -> tuple[str, list]:
@@ -95,11 +148,12 @@ def describe(stage: Stage, hist: History, speed: float, strobe: bool, playback_s
           if n != 1 else "angles at true scale (no exaggeration)")
     title = f"slosh_pin: {hist.model} at {rpm:.4g} rpm" + (f" - nutation x{n:g} (exaggerated)" if n != 1 else "")
     period = 2.0 * math.pi / hist.w
-    spin = (f"stroboscopic: one frame per {'' if speed <= FPS * period else 'few '}spin period "
-            f"({period:.4g} s), so the body spin looks frozen"
+    m = strobe_periods(speed, period, FPS)
+    every = f"per spin period ({period:.4g} s)" if m == 1 else f"every {m} spin periods ({m * period:.4g} s)"
+    spin = (f"stroboscopic: one frame {every}, so the body spin looks frozen"
             if strobe else "spin shown at its true rate (aliased when speed is high)")
     legend = [
-        f"{hist.model}: {hist.source}",
+        f"{hist.model}: {Path(hist.source).name}",  # the file's name only: a page to share has no local paths
         f"{rpm:.4g} rpm, {hist.t[-1] - hist.t[0]:.6g} s simulated, played in {playback_s:.3g} s "
         f"(speed x{speed:.4g})",
         spin,
@@ -184,11 +238,8 @@ def show(vis, stage: Stage, hist: History, speed: float | None = None, strobe: b
         if tb + tail <= t1:
             with anim.at_frame(vis, (tb + tail - t0) / speed * fps) as f:
                 f[p].set_property("visible", "boolean", False)
-    spin = stage.axes.spin
-    com_ax = float(frames[0].com @ spin)
-    lo, hi = stage.bottom, com_ax + 1.12 * stage.length
-    target = frames[0].com + (0.5 * (lo + hi) - com_ax) * spin
-    _camera(vis, target, 1.45 * max(hi - lo, 2 * stage.radius))
+    target, distance = framing(stage, frames)
+    _camera(vis, target, distance)
     vis.set_animation(anim, play=True, repetitions=math.inf if loop else 1)
 
     title, legend = describe(stage, hist, speed, strobe, playback)
@@ -196,7 +247,8 @@ def show(vis, stage: Stage, hist: History, speed: float | None = None, strobe: b
         legend = [ln.replace("trace of its tip", f"trace of its tip over the last {tail:.3g} s") for ln in legend]
     return Shown(frames, float(playback), float(speed), bool(strobe), stage.exaggerate, tips,
                  np.asarray(hist.t, float), paths, title, legend,
-                 {"t0": t0, "fps": fps, "trace_chunks": chunk_paths, "trace_tail_s": tail})
+                 {"t0": t0, "fps": fps, "trace_chunks": chunk_paths, "trace_tail_s": tail,
+                  "scene_shift": -target})
 
 
 HUD = "/Cameras/default/rotated/<object>/slosh_label"  # a child of the camera: stays on screen

@@ -17,13 +17,12 @@ from .. import files
 from ..errors import SloshModelError
 from ..simulate import default_step, simulate_spin
 from ..steady import SteadySpin
-from .scene import MAX_DISPLAY_NUTATION_DEG
+from . import animate
+from .plan import DURATION_RANGE, DURATION_TAUS, Plan, fit_history, linear_tau, plan
+from .scene import MAX_DISPLAY_NUTATION_DEG, Stage
 
 #: Samples recorded per spin period when the viewer runs the simulation itself.
 SAMPLES_PER_SPIN = 8
-#: Default simulated time: this many linear time constants, clipped to DURATION_RANGE (s).
-DURATION_TAUS = 3.0
-DURATION_RANGE = (60.0, 3000.0)
 #: Most integrator steps a view simulates, and the measured time of one step (s: 0.43-0.59 ms for the
 #: bundled models on the 2-core reference machine, rk8): 1e6 steps take about 8 minutes.
 MAX_VIEW_STEPS = 1_000_000
@@ -62,18 +61,6 @@ def add_arguments(p) -> None:
                         f"checked before simulating: the displayed cone stays under {MAX_DISPLAY_NUTATION_DEG:g} deg")
 
 
-def default_duration(spin: SteadySpin) -> float:
-    """DURATION_TAUS linear time constants (s), clipped to DURATION_RANGE; the range's low end when the
-    linearisation has no nutation time constant."""
-    try:
-        tau = abs(float(spin.linearize().tau_s))
-    except SloshModelError:
-        return DURATION_RANGE[0]
-    if not math.isfinite(tau):
-        return DURATION_RANGE[1]
-    return float(np.clip(DURATION_TAUS * tau, *DURATION_RANGE))
-
-
 def check_steps(duration: float, dt: float) -> None:
     """Refuse a simulation of more than MAX_VIEW_STEPS steps, giving the count and the time it takes."""
     steps = duration / dt
@@ -86,19 +73,29 @@ def check_steps(duration: float, dt: float) -> None:
             "--duration, or simulate once, save the History and replay it with --history")
 
 
-def simulate_for_view(sm, rpm: float, nutation_deg: float, duration: float | None,
-                      progress: bool = False):
-    """Simulate with samples exactly SAMPLES_PER_SPIN per spin period (the integrator step is the
-    default step shortened to divide the period), so strobe frames are true states."""
+def plan_for_view(sm, rpm: float, nutation_deg: float, duration: float | None,
+                  exaggerate: float = 1.0) -> tuple[SteadySpin, float, Plan]:
+    """(steady spin, sample step s, :class:`~slosh_pin.viz.plan.Plan`): decided before simulating.
+    The step is the default integrator step shortened to divide the spin period into a multiple of
+    SAMPLES_PER_SPIN samples, so strobe frames are true states."""
     spin = SteadySpin.from_rpm(sm, rpm)
     period = 2.0 * math.pi / spin.w
-    h = default_step(spin)
-    n = SAMPLES_PER_SPIN * int(math.ceil(period / (SAMPLES_PER_SPIN * h)))
-    if duration is None:
-        duration = default_duration(spin)
-    check_steps(duration, period / n)
-    return simulate_spin(spin, nutation_deg=nutation_deg, duration=duration, dt=period / n,
+    n = SAMPLES_PER_SPIN * int(math.ceil(period / (SAMPLES_PER_SPIN * default_step(spin))))
+    chosen = plan(linear_tau(spin), period, nutation_deg, duration, exaggerate)
+    check_steps(chosen.duration, period / n)
+    return spin, period / n, chosen
+
+
+def run_plan(spin: SteadySpin, dt: float, chosen: Plan, nutation_deg: float, progress: bool = False):
+    return simulate_spin(spin, nutation_deg=nutation_deg, duration=chosen.duration, dt=dt,
                          samples_per_spin=SAMPLES_PER_SPIN, stop_growth=None, progress=progress)
+
+
+def simulate_for_view(sm, rpm: float, nutation_deg: float, duration: float | None,
+                      progress: bool = False):
+    """The history the viewer shows (no exaggeration planned): SAMPLES_PER_SPIN samples per period."""
+    spin, dt, chosen = plan_for_view(sm, rpm, nutation_deg, duration)
+    return run_plan(spin, dt, chosen, nutation_deg, progress)
 
 
 def load_history(path: str, duration: float | None):
@@ -164,23 +161,31 @@ def _check_number(name: str, value, low: float, strict: bool = True) -> None:
 def build(args, vis, load_model, progress: bool = False):
     """Model (``load_model(args)``), history and stage from the arguments, shown in ``vis``; returns
     (stage, hist, shown)."""
-    from . import animate
-    from .scene import Stage
     _check_number("--speed", args.speed, 0.0)
     _check_number("--exaggerate", args.exaggerate, 1.0, strict=False)
     sm = load_model(args)
+    notes = []
     if args.history:
         hist = load_history(args.history, args.duration)
         used = [f for f, d in (("--rpm", 60.0), ("--nutation-deg", 1.0)) if getattr(args, f[2:].replace("-", "_")) != d]
         if used or args.set:
             print(f"slosh-pin view: replaying {args.history}: {', '.join(used + (['--set'] if args.set else []))} "
                   "not used", file=sys.stderr)
+        factor = args.exaggerate
     else:
         if args.duration is not None:
             _check_number("--duration", args.duration, 0.0)
-        hist = simulate_for_view(sm, args.rpm, args.nutation_deg, args.duration, progress)
-    stage = Stage(sm, exaggerate=args.exaggerate, mesh_dirs=getattr(args, "mesh_dir", ()))
+        spin, dt, chosen = plan_for_view(sm, args.rpm, args.nutation_deg, args.duration, args.exaggerate)
+        notes.append(chosen.note)
+        hist = run_plan(spin, dt, chosen, args.nutation_deg, progress)
+        factor = chosen.exaggerate
+    factor, note = fit_history(hist.nutation, factor)  # large-angle growth beyond the prediction
+    notes = [n for n in notes + [note] if n]
+    for n in notes:
+        print(f"slosh-pin view: note: {n}", file=sys.stderr)
+    stage = Stage(sm, exaggerate=factor, mesh_dirs=getattr(args, "mesh_dir", ()))
     shown = animate.show(vis, stage, hist, speed=args.speed, strobe=args.strobe)
+    shown.legend.extend(f"note: {n}" for n in notes)
     return stage, hist, shown
 
 
@@ -193,7 +198,6 @@ def summary(shown) -> str:
 def run(args, load_model) -> int:
     """Entry point of ``slosh-pin view``; ``load_model(args)`` gives the SloshModel (MODEL with --set)."""
     import meshcat
-    from . import animate
     from .page import StaticWindow
     progress = sys.stderr.isatty()
     if args.html:

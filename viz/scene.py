@@ -424,6 +424,12 @@ class Stage:
         return tips
 
 
+def strobe_periods(speed: float, period: float, fps: float = 30.0) -> int:
+    """Spin periods per strobe frame: 1, or more when ``speed`` would need more than ``fps`` frames
+    per second of playback."""
+    return max(1, int(math.ceil(speed / (fps * period) - 1e-9)))
+
+
 def frame_times(hist: History, speed: float, strobe: bool, fps: float = 30.0) -> np.ndarray:
     """Simulated times (s) of the displayed frames.
 
@@ -436,7 +442,7 @@ def frame_times(hist: History, speed: float, strobe: bool, fps: float = 30.0) ->
         raise SloshModelError(f"history of {hist.model!r}: needs at least two samples to animate")
     if strobe:
         period = 2.0 * math.pi / hist.w
-        m = max(1, int(math.ceil(speed / (fps * period) - 1e-9)))
+        m = strobe_periods(speed, period, fps)
         n = int(math.floor((t[-1] - t[0]) / (m * period) + 1e-9))
         if n < 1:
             raise SloshModelError(
