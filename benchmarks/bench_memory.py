@@ -53,7 +53,7 @@ def child(engine: str, duration: float, workdir: str) -> dict:
         sm = sp.load("triana_pendulum")
         run = lambda d: sp.simulate(sm, RPM, nutation_deg=0.01, duration=d, stop_growth=None)  # noqa: E731
     else:
-        from slosh_pin import mjcf
+        from slosh_pin.crosscheck import mjcf
         sm = load(Path(workdir), "triana_disc", triana_disc_urdf())
         m = mjcf.compile_model(sm)
         run = lambda d: mjcf.simulate(sm, RPM, nutation_deg=0.01, duration=d, dt=0.01, mj_model=m,  # noqa: E731

@@ -14,7 +14,7 @@ import pinocchio as pin
 from threadpoolctl import ThreadpoolController
 
 import slosh_pin as sp
-from slosh_pin import mjcf
+from slosh_pin.crosscheck import mjcf
 from slosh_pin.dynamics import Dynamics
 from slosh_pin.linear import linearize
 from slosh_pin.simulate import default_step

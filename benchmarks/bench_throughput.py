@@ -2,7 +2,7 @@
 
 Accuracy: the engine-neutral state error after T s (1000 s; 100 s with --quick) against that engine's own
 fine-step reference from the same initial state (slosh_pin's, mapped into MuJoCo): max over the core and
-the pivot of the rotation error (rad) and the rate error / spin rate (slosh_pin.mjcf.state_error). The
+the pivot of the rotation error (rad) and the rate error / spin rate (slosh_pin.crosscheck.mjcf.state_error). The
 two engines' references differ by more than these errors (their pivot laws differ at second order:
 README, "Independent engine"), so each is held to its own.
 
@@ -16,7 +16,8 @@ from __future__ import annotations
 import math
 
 import slosh_pin as sp
-from slosh_pin import SloshModelError, mjcf
+from slosh_pin import SloshModelError
+from slosh_pin.crosscheck import mjcf
 from slosh_pin.spin import initial_state
 
 from common import RPM, W, fmt_s, load, table, time_interleaved, triana_disc_urdf
@@ -70,7 +71,7 @@ def run(workdir, quick: bool) -> dict:
 
     ref_sp = sp_final(*sp_ref)
     ref_mj = mj_final(mj_ref)
-    cross = mjcf.state_error(ref_sp, ref_mj, W)
+    cross = mjcf.state_error(ref_sp, ref_mj, w=W)
 
     curves = {}
     calls = {}
@@ -78,7 +79,7 @@ def run(workdir, quick: bool) -> dict:
         for dt in ladder:
             key = f"slosh_pin {integ} dt={dt:g}"
             try:
-                err = mjcf.state_error(sp_final(integ, dt), ref_sp, W)
+                err = mjcf.state_error(sp_final(integ, dt), ref_sp, w=W)
             except SloshModelError:
                 err = math.nan
             curves[key] = {"engine": f"slosh_pin {integ}", "dt_s": dt, "error": err}
@@ -86,7 +87,7 @@ def run(workdir, quick: bool) -> dict:
                 calls[key] = lambda i=integ, h=dt: sp_sim(i, h, t_speed)
     for dt in MJ_LADDER:
         key = f"mujoco rk4 dt={dt:g}"
-        curves[key] = {"engine": "mujoco rk4", "dt_s": dt, "error": mjcf.state_error(mj_final(dt), ref_mj, W)}
+        curves[key] = {"engine": "mujoco rk4", "dt_s": dt, "error": mjcf.state_error(mj_final(dt), ref_mj, w=W)}
         calls[key] = lambda h=dt: mj_sim(h, t_speed)
     timing = time_interleaved(calls, 3 if quick else 5)
     for k, s in timing.items():

@@ -2,7 +2,7 @@
 
 Routes: slosh_pin ``linear``; slosh_pin ``simulate`` + log-fit (RKMK rk8 or rk4) at its cheapest
 (duration, step) that is within 0.5%; MuJoCo RK4 + the same log-fit (slosh_pin.fit) on the same stack
-converted by slosh_pin.mjcf, at its cheapest (duration, step). A (duration, step) counts only if the
+converted by slosh_pin.crosscheck.mjcf, at its cheapest (duration, step). A (duration, step) counts only if the
 next finer step at the same duration is within 0.5% as well (no lucky cancellation of errors).
 
 The converged value is the linear time constant (the small-amplitude limit, which simulate-and-fit
@@ -14,7 +14,8 @@ from __future__ import annotations
 import math
 
 import slosh_pin as sp
-from slosh_pin import SloshModelError, mjcf
+from slosh_pin import SloshModelError
+from slosh_pin.crosscheck import mjcf
 
 from common import RPM, fmt_s, fmt_stats, load, table, time_interleaved, triana_disc_urdf
 

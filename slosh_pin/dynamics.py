@@ -22,10 +22,6 @@ class Dynamics:
         self.pivots: Pivots = pivots_of(sm)
         self._tau = np.zeros(self.model.nv)  # the hot loop's torque buffer (its base entries stay zero)
 
-    def torque(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """Pivot spring/damper generalised forces (nv,), N m (:func:`slosh_pin.pivot.pivot_torque`)."""
-        return pivot_torque(self.pivots, q, v, self.model.nv)
-
     def acceleration(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """dv/dt (nv,) from ``pin.aba`` with the pivot spring/damper torques."""
         return pin.aba(self.model, self.data, q, v, pivot_torque(self.pivots, q, v, self.model.nv, self._tau))

@@ -46,12 +46,6 @@ class History:
     def nutation_deg(self) -> np.ndarray:
         return np.degrees(self.nutation)
 
-    def euler_angles(self, joint: int = 0) -> np.ndarray:
-        """(n, 3) roll-pitch-yaw (x-y-z fixed-axis) angles of slosh joint ``joint`` (rad), as the paper
-        reports for its pendulum."""
-        import pinocchio as pin
-        return np.array([pin.rpy.matrixToRpy(pin.exp3(th)) for th in self.joint_angles[:, joint]])
-
     def save(self, path: str | Path) -> None:
         """Write a compressed ``.npz`` (``.npz`` appended when missing, as numpy does), safely: see
         :mod:`slosh_pin.files`."""

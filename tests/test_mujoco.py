@@ -1,4 +1,4 @@
-"""Independent-engine cross-check (issue 5): the same stacks in MuJoCo (slosh_pin.mjcf) against slosh_pin.
+"""Independent-engine cross-check (issue 5): the same stacks in MuJoCo (slosh_pin.crosscheck.mjcf) against slosh_pin.
 
 MuJoCo is a test-only dependency: these tests skip when it is not installed, except under CI (env CI set),
 where a missing MuJoCo is a failure. The converter's own text generation is tested without MuJoCo.
@@ -25,8 +25,9 @@ import pinocchio as pin
 import pytest
 
 import slosh_pin as sp
-from slosh_pin import mjcf
 from slosh_pin import stacks as spacecraft  # (a fixture below is named "stacks")
+from slosh_pin.crosscheck import mjcf
+from slosh_pin.so3 import euler_rate_matrix
 from slosh_pin.builder import Pendulum, RigidPart, Slug, core_for_totals, write_urdf
 from slosh_pin.dynamics import Dynamics
 from slosh_pin.pivot import pivot_torque, pivots_of
@@ -115,7 +116,7 @@ def stacks(tmp_path_factory):
 # --- without MuJoCo ------------------------------------------------------------------------------------
 
 def test_module_does_not_import_mujoco():
-    code = ("import sys, slosh_pin.mjcf as m; t = m.to_mjcf('triana_slug'); "
+    code = ("import sys, slosh_pin.crosscheck.mjcf as m; t = m.to_mjcf('triana_slug'); "
             "assert 'mujoco' not in sys.modules, 'imported'; assert '<freejoint' in t")
     subprocess.run([sys.executable, "-c", code], check=True)
 
@@ -174,7 +175,7 @@ def _mujoco_pivot_torque(m, d, joint):
     gen = d.qfrc_passive[da:da + 3] + d.qfrc_actuator[da:da + 3]
     if kind == "ball":
         return gen
-    return np.linalg.solve(mjcf.xyz_rate_matrix(d.qpos[qa:qa + 3]).T, gen)
+    return np.linalg.solve(euler_rate_matrix(d.qpos[qa:qa + 3]).T, gen)
 
 
 @pytest.mark.parametrize("name", ["triana_disc", "two_pendulums_slug", "ring4"])

@@ -15,7 +15,7 @@ import pytest
 import slosh_pin as sp
 from slosh_pin.cli import main
 from slosh_pin.viz import animate
-from slosh_pin.viz.browser import Chromium, find_chromium
+from browser import Chromium, find_chromium
 
 pytestmark = pytest.mark.browser
 

@@ -6,5 +6,5 @@ Modules (none imports meshcat at import time; the core library never imports thi
   placements), the overlays (angular momentum, spin axis, trace of its tip), exaggeration, strobe times;
 * :mod:`.animate`: frames -> meshcat objects and one ``meshcat.animation.Animation``;
 * :mod:`.page`: a server-less meshcat window whose ``static_html`` is a self-contained page;
-* :mod:`.command`: the ``view`` subcommand; :mod:`.browser`: headless Chromium over DevTools (tests).
+* :mod:`.command`: the ``view`` subcommand.
 """

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..history import History
+from ..units import rad_s_to_rpm
 from .scene import Frame, Stage, frame_times, strobe_periods
 
 ROOT = "slosh"                       # everything of ours lives under /meshcat/slosh
@@ -142,7 +143,7 @@ def frame_points(stage: Stage, frames: list) -> np.ndarray:
 
 def describe(stage: Stage, hist: History, speed: float, strobe: bool, playback_s: float) -> tuple[str, list]:
     """Page title and legend lines (plain text) saying what is shown and what is exaggerated."""
-    rpm = hist.w * 60.0 / (2.0 * math.pi)
+    rpm = rad_s_to_rpm(hist.w)
     n = stage.exaggerate
     ex = (f"EXAGGERATED: nutation angle and pendulum swing x{n:g} on screen (display only)"
           if n != 1 else "angles at true scale (no exaggeration)")

@@ -1,6 +1,6 @@
 """Headless Chromium, driven over the DevTools protocol on a pipe (no port, no extra package).
 
-Used by the tests (and by developers) to open a generated page exactly as a user's browser would,
+Used by tests/test_viz_browser.py (and by developers) to open a generated page exactly as a user's browser would,
 with software WebGL (SwiftShader), record every request the page makes, evaluate JavaScript in it and
 take screenshots::
 
