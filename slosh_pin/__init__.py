@@ -20,8 +20,8 @@ from .sweep import sweep
 from .tank import fill_fraction, slug_inertia
 from .timeconst import TimeConstant, time_constant, time_constants
 from .urdf import SloshJoint, SloshModel, load_urdf
+from .version import __version__
 
-__version__ = "0.1.0"
 
 
 def linearize(sm: SloshModel, rpm: float = 60.0, refuse_unstable: bool = True) -> LinearResult:
@@ -34,4 +34,4 @@ def linearize(sm: SloshModel, rpm: float = 60.0, refuse_unstable: bool = True) -
 __all__ = ["SloshModelError", "SloshModel", "SloshJoint", "SteadySpin", "History", "LinearResult",
            "TimeConstant", "load", "load_urdf", "models", "simulate", "sweep", "linearize", "time_constant",
            "time_constants", "fit_time_constant", "stack_axes", "flatley_damping", "flatley_tau_min",
-           "fill_fraction", "slug_inertia"]
+           "fill_fraction", "slug_inertia", "__version__"]

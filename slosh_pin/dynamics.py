@@ -9,7 +9,7 @@ import numpy as np
 import pinocchio as pin
 
 from .pivot import Pivots, pivot_torque, pivots_of, spring_energy
-from .urdf import SloshModel
+from .urdf import ROOT_QUATERNION, SloshModel
 
 
 class Dynamics:
@@ -38,4 +38,4 @@ class Dynamics:
 
     def base_rotation(self, q: np.ndarray) -> np.ndarray:
         """Rotation of the root (core) link in the world."""
-        return pin.Quaternion(q[3:7]).normalized().matrix()
+        return pin.Quaternion(q[ROOT_QUATERNION]).normalized().matrix()

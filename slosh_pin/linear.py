@@ -34,7 +34,7 @@ from .pivot import pivot_jacobians, pivot_torque
 from .so3 import cross3
 from .spin import StackAxes, check_nutation_exists, check_stable_spin
 from .units import rad_s_to_rpm
-from .urdf import SloshModel
+from .urdf import ROOT_ANGULAR, ROOT_LINEAR, SloshModel
 
 
 @dataclass(frozen=True)
@@ -217,8 +217,8 @@ def linearize_at(sm: SloshModel, eq: RelativeEquilibrium, dyn: Dynamics) -> Line
             continue
         e = axes.axes[:, i]
         phi = np.zeros(nv)
-        phi[:3] = cross3(axes.com, e)
-        phi[3:6] = e
+        phi[ROOT_LINEAR] = cross3(axes.com, e)
+        phi[ROOT_ANGULAR] = e
         basis.append(phi)
     b = np.array(basis).T
     # every mode at once: kinetic energy of its velocity part and the part of it in rigid transverse

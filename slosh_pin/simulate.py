@@ -16,7 +16,7 @@ from .progress import Progress
 from .spin import nutation_angle
 from .steady import SteadySpin
 from .stepcontrol import FixedSteps, StepLadder, Tolerance
-from .urdf import SloshModel
+from .urdf import ROOT_Q, ROOT_V, SloshModel
 
 #: h * |lambda_max| per integrator: the step is chosen from the model's fastest mode. At these values the
 #: integrator's own amplitude error on the nutation mode is < 1e-4 of the physical growth rate for the
@@ -88,10 +88,9 @@ class _Health:
         self.t = 0.0  # the clock of the step just taken (the stepping loop sets t and h)
         self.dt_given, self.integrator = dt_given, integrator
         # (name, q slice, v slice) of the core's free-flyer and of every slosh joint
-        self.parts = [("core body (free-flyer)", slice(0, 7), slice(0, 6))] + [
-            (f"slosh joint {j.name!r}", slice(j.idx_q, j.idx_q + 4), slice(j.idx_v, j.idx_v + 3))
-            for j in sm.slosh]
-        self.quat = np.array([np.arange(3, 7)] + [np.arange(j.idx_q, j.idx_q + 4) for j in sm.slosh])
+        self.parts = [("core body (free-flyer)", ROOT_Q, ROOT_V)] + [
+            (f"slosh joint {j.name!r}", j.q_slice, j.v_slice) for j in sm.slosh]
+        self.quat = np.array([np.arange(s.start, s.stop) for _, s in sm.quaternions])
         self.damped = any(c > 0 for j in sm.slosh for c in j.damping)
         self.e0 = self.e_min = self.t_min = self.h0 = None
         self.q_prev = None  # the pose at the previous sample
@@ -272,10 +271,10 @@ def _start(spin: SteadySpin, nutation_deg: float, need_lin: bool, q0, v0):
         return (lin, eq, *eq.initial_state(sm, nutation_deg))
     q0 = _check_start(sm, "q0", q0, sm.model.nq)
     v0 = _check_start(sm, "v0", v0, sm.model.nv)
-    for i in [3] + [j.idx_q for j in sm.slosh]:
-        if abs(np.linalg.norm(q0[i:i + 4]) - 1.0) > QUATERNION_TOL:
-            raise SloshModelError(f"{sm.source}: q0[{i}:{i + 4}]: quaternion norm "
-                                  f"{np.linalg.norm(q0[i:i + 4]):.12g}, must be 1")
+    for _, s in sm.quaternions:
+        if abs(np.linalg.norm(q0[s]) - 1.0) > QUATERNION_TOL:
+            raise SloshModelError(f"{sm.source}: q0[{s.start}:{s.stop}]: quaternion norm "
+                                  f"{np.linalg.norm(q0[s]):.12g}, must be 1")
     return lin, eq, q0, v0
 
 

@@ -17,7 +17,7 @@ import pinocchio as pin
 
 from .errors import SloshModelError
 from .so3 import cross3
-from .urdf import SloshModel
+from .urdf import ROOT_ANGULAR, ROOT_LINEAR, SloshModel
 
 
 @dataclass(frozen=True)
@@ -90,8 +90,8 @@ def steady_spin_velocity(sm: SloshModel, axes: StackAxes, *, w: float,
     """
     omega = w * axes.spin + transverse_rate * axes.transverse
     v = np.zeros(sm.model.nv)
-    v[:3] = cross3(axes.com, omega)
-    v[3:6] = omega
+    v[ROOT_LINEAR] = cross3(axes.com, omega)
+    v[ROOT_ANGULAR] = omega
     return v
 
 

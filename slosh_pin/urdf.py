@@ -54,6 +54,16 @@ MAX_URDF_BYTES = 8 * 2 ** 20
 MAX_ATTRIBUTE_CHARS = 4096
 
 
+#: Named views of the state (Pinocchio's layout), instead of raw offsets: the core body's free-flyer
+#: joint ROOT holds q[ROOT_Q] = position (m, ROOT_POSITION) and attitude quaternion (x, y, z, w,
+#: ROOT_QUATERNION); v[ROOT_V] = linear (m/s, ROOT_LINEAR) and angular velocity (rad/s, ROOT_ANGULAR),
+#: both in the root frame. A slosh joint's views are :attr:`SloshJoint.q_slice` / ``v_slice``, and
+#: :meth:`SloshModel.q_slice` / ``v_slice`` take any joint's name.
+ROOT = "root"
+ROOT_Q, ROOT_POSITION, ROOT_QUATERNION = slice(0, 7), slice(0, 3), slice(3, 7)
+ROOT_V, ROOT_LINEAR, ROOT_ANGULAR = slice(0, 6), slice(0, 3), slice(3, 6)
+
+
 @dataclass(frozen=True)
 class SloshJoint:
     """One slosh body's pivot: a spherical joint with a diagonal spring and damper (joint frame).
@@ -71,6 +81,16 @@ class SloshJoint:
     stiffness: tuple[float, float, float]
     damping: tuple[float, float, float]
     spring: str = DEFAULT_LAW
+
+    @property
+    def q_slice(self) -> slice:
+        """The joint's quaternion (x, y, z, w) in q."""
+        return slice(self.idx_q, self.idx_q + 4)
+
+    @property
+    def v_slice(self) -> slice:
+        """The joint's relative angular rate (rad/s, child frame) in v."""
+        return slice(self.idx_v, self.idx_v + 3)
 
 
 @dataclass(frozen=True)
@@ -94,6 +114,20 @@ class SloshModel:
         raise SloshModelError(
             f"{self.source}: no slosh joint named {name!r} (slosh joints: "
             f"{', '.join(j.name for j in self.slosh) or 'none'})")
+
+    def q_slice(self, joint: str) -> slice:
+        """Where joint ``joint`` (a slosh joint's name, or :data:`ROOT`) lives in q."""
+        return ROOT_Q if joint == ROOT else self.joint(joint).q_slice
+
+    def v_slice(self, joint: str) -> slice:
+        """Where joint ``joint`` (a slosh joint's name, or :data:`ROOT`) lives in v."""
+        return ROOT_V if joint == ROOT else self.joint(joint).v_slice
+
+    @property
+    def quaternions(self) -> tuple[tuple[str, slice], ...]:
+        """(what, q slice) of every quaternion in q: the core's attitude, then each slosh joint's."""
+        return (("core body (free-flyer)", ROOT_QUATERNION),) + tuple(
+            (f"slosh joint {j.name!r}", j.q_slice) for j in self.slosh)
 
     def with_params(self, **overrides) -> "SloshModel":
         """Copy with pivot parameters replaced, e.g. ``with_params(tank_pivot_damping=10.0)``.
@@ -324,6 +358,34 @@ def _parse_slosh(s, joints: dict, source: str):
 def load_urdf(path: str | Path, name: str | None = None) -> SloshModel:
     """Parse a URDF file in the slosh_pin convention and build the Pinocchio model (gravity zero)."""
     root, source = _read_root(path)
+    links = _read_links(root, source)
+    joints, children, parent_of = _read_joints(root, links, source)
+    roots = [ln for ln in links if ln not in parent_of]
+    if len(roots) != 1:
+        raise SloshModelError(
+            f"{source}: expected one root link (the core body), found {len(roots)}: {roots}")
+    root_link = roots[0]
+    slosh_specs = _read_slosh(root, joints, source)
+
+    model = pin.Model()
+    model.name = name or root.get("name") or Path(source).stem
+    model.gravity = pin.Motion.Zero()
+    link_order, slosh_joints, body_of_joint = _build(model, links, children, slosh_specs, root_link, source)
+    unreached = [ln for ln in links if ln not in set(link_order)]
+    if unreached:
+        raise SloshModelError(
+            f"{source}: link(s) {', '.join(map(repr, unreached))} not connected to the root link "
+            f"{root_link!r} (a cycle of joints?)")
+
+    sm = SloshModel(model.name, source, model, tuple(slosh_joints), tuple(link_order))
+    _check_moving_bodies(sm, body_of_joint)
+    for sj in sm.slosh:
+        if sj.kind == "slug":
+            _check_slug(sm, sj)
+    return sm
+
+
+def _read_links(root: ET.Element, source: str) -> dict[str, ET.Element]:
     links = {}
     for link in root.findall("link"):
         ln = link.get("name")
@@ -334,7 +396,11 @@ def load_urdf(path: str | Path, name: str | None = None) -> SloshModel:
         links[ln] = link
     if not links:
         raise SloshModelError(f"{source}: URDF has no <link>")
+    return links
 
+
+def _read_joints(root: ET.Element, links: dict, source: str) -> tuple[dict, dict[str, list], dict[str, str]]:
+    """(joints by name, each link's child joints in document order, each child link's parent link)."""
     joints = {}
     children: dict[str, list] = {}
     parent_of: dict[str, str] = {}
@@ -365,13 +431,11 @@ def load_urdf(path: str | Path, name: str | None = None) -> SloshModel:
         parent_of[cl] = pl
         joints[jn] = j
         children.setdefault(pl, []).append(j)
+    return joints, children, parent_of
 
-    roots = [ln for ln in links if ln not in parent_of]
-    if len(roots) != 1:
-        raise SloshModelError(
-            f"{source}: expected one root link (the core body), found {len(roots)}: {roots}")
-    root_link = roots[0]
 
+def _read_slosh(root: ET.Element, joints: dict, source: str) -> dict:
+    """Each floating joint's (kind, stiffness, damping, spring law) from its ``<slosh>`` element."""
     slosh_specs = {}
     for s in root.findall("slosh"):
         jn, spec = _parse_slosh(s, joints, source)
@@ -384,24 +448,25 @@ def load_urdf(path: str | Path, name: str | None = None) -> SloshModel:
             raise SloshModelError(
                 f"{source}: floating joint {jn!r} has no <slosh joint={jn!r} .../> element: "
                 "slosh_pin cannot tell what kind of slosh body it is")
+    return slosh_specs
 
-    model = pin.Model()
-    model.name = name or root.get("name") or Path(source).stem
-    model.gravity = pin.Motion.Zero()
+
+def _build(model: pin.Model, links: dict, children: dict, slosh_specs: dict, root_link: str,
+           source: str) -> tuple[list[str], list[SloshJoint], dict[int, str]]:
+    """Add the free-flyer core, the slosh joints, every link's inertia and frame to ``model``; returns
+    (links in the order reached, the slosh joints, joint id -> the link that starts its body).
+
+    Depth-first, children in document order (an explicit stack: a long chain of fixed joints must not
+    hit Python's recursion limit). Task: (link, joint id, placement in the joint frame, kind of the body
+    it belongs to ("core", "pendulum", "slug"), whether it starts that body, parent frame)."""
     link_order: list[str] = []
     slosh_joints: list[SloshJoint] = []
-    body_of_joint: dict[int, str] = {}  # joint id -> the link that starts its body (messages)
-
-    # Depth-first, children in document order (an explicit stack: a long chain of fixed joints must not
-    # hit Python's recursion limit). Task: (link, joint id, placement in the joint frame, kind of the body
-    # it belongs to ("core", "pendulum", "slug"), whether it starts that body, parent frame).
     root_id = model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "root")
-    body_of_joint[root_id] = root_link
+    body_of_joint = {root_id: root_link}
     stack = [(root_link, root_id, pin.SE3.Identity(), "core", True, 0)]
     while stack:
         link_name, joint_id, placement, kind, starts_body, parent_frame = stack.pop()
-        link = links[link_name]
-        inertia = _inertia(link, source, lumped=(kind == "pendulum"))
+        inertia = _inertia(links[link_name], source, lumped=(kind == "pendulum"))
         if inertia is None and starts_body:
             raise SloshModelError(
                 f"{source}: link {link_name!r} has no <inertial>: a core or slosh body needs mass")
@@ -416,27 +481,14 @@ def load_urdf(path: str | Path, name: str | None = None) -> SloshModel:
             child = j.find("child").get("link")
             if j.get("type") == "fixed":
                 tasks.append((child, joint_id, placement * origin, kind, False, frame))
-            else:
-                skind, k, c, spring = slosh_specs[jn]
-                jid = model.addJoint(joint_id, pin.JointModelSpherical(), placement * origin, jn)
-                slosh_joints.append(SloshJoint(jn, skind, jid, model.idx_qs[jid], model.idx_vs[jid], k, c,
-                                               spring))
-                body_of_joint[jid] = child
-                tasks.append((child, jid, pin.SE3.Identity(), skind, True, frame))
+                continue
+            skind, k, c, spring = slosh_specs[jn]
+            jid = model.addJoint(joint_id, pin.JointModelSpherical(), placement * origin, jn)
+            slosh_joints.append(SloshJoint(jn, skind, jid, model.idx_qs[jid], model.idx_vs[jid], k, c, spring))
+            body_of_joint[jid] = child
+            tasks.append((child, jid, pin.SE3.Identity(), skind, True, frame))
         stack.extend(reversed(tasks))
-
-    unreached = [ln for ln in links if ln not in set(link_order)]
-    if unreached:
-        raise SloshModelError(
-            f"{source}: link(s) {', '.join(map(repr, unreached))} not connected to the root link "
-            f"{root_link!r} (a cycle of joints?)")
-
-    sm = SloshModel(model.name, source, model, tuple(slosh_joints), tuple(link_order))
-    _check_moving_bodies(sm, body_of_joint)
-    for sj in sm.slosh:
-        if sj.kind == "slug":
-            _check_slug(sm, sj)
-    return sm
+    return link_order, slosh_joints, body_of_joint
 
 
 def _check_moving_bodies(sm: SloshModel, body_of_joint: dict[int, str]) -> None:

@@ -8,15 +8,17 @@ playback seconds: (simulated time - t0) / speed. The same calls work on a live m
 """
 from __future__ import annotations
 
+import io
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 
 from ..history import History
 from ..units import rad_s_to_rpm
-from .scene import Frame, Stage, frame_times, strobe_periods
+from .scene import Frame, Stage, _align_z, frame_times, strobe_periods
 
 ROOT = "slosh"                       # everything of ours lives under /meshcat/slosh
 STACK = f"{ROOT}/stack"              # Pinocchio's visuals: STACK/visuals/<geometry name>
@@ -61,7 +63,7 @@ def _rx90() -> np.ndarray:
 
 def _arrow(vis, path: str, length: float, radius: float, color: int) -> None:
     """An arrow along the local +z axis from the origin, ``length`` m long."""
-    import meshcat.geometry as mg
+    import meshcat.geometry as mg  # (meshcat, imported only where the scene is drawn)
     mat = mg.MeshLambertMaterial(color=color)
     head = min(0.18 * length, 8 * radius)
     shaft = np.eye(4)
@@ -77,7 +79,6 @@ def _arrow(vis, path: str, length: float, radius: float, color: int) -> None:
 
 def arrow_pose(origin: np.ndarray, direction: np.ndarray) -> np.ndarray:
     """4x4 transform putting the local +z axis along unit ``direction`` at ``origin``."""
-    from .scene import _align_z
     t = np.eye(4)
     t[:3, :3] = _align_z(direction)
     t[:3, 3] = origin
@@ -173,6 +174,7 @@ def show(vis, stage: Stage, hist: History, speed: float | None = None, strobe: b
     speed: simulated seconds per playback second (None: the run plays in about 30 s, at least x1).
     times: simulated times of the frames (default :func:`slosh_pin.viz.scene.frame_times`).
     """
+    # (meshcat, and Pinocchio's visualizer that imports it: only where the scene is drawn)
     import meshcat.animation as ma
     import meshcat.geometry as mg
     from pinocchio.visualize import MeshcatVisualizer
@@ -257,8 +259,7 @@ HUD = "/Cameras/default/rotated/<object>/slosh_label"  # a child of the camera: 
 
 def text_png(lines: list[str], width: int = 1400, size: int = 30) -> tuple[bytes, float]:
     """The lines rendered as a PNG (dark text on a translucent white box); returns (png, height/width)."""
-    import io
-    from PIL import Image, ImageDraw, ImageFont
+    from PIL import Image, ImageDraw, ImageFont  # (Pillow: only the live view's label is a picture)
     try:
         font = ImageFont.load_default(size=size)
     except TypeError:  # Pillow < 10.1: the small bitmap font
@@ -278,7 +279,7 @@ def text_png(lines: list[str], width: int = 1400, size: int = 30) -> tuple[bytes
 def hud(vis, lines: list[str]) -> None:
     """Put the label on screen in meshcat's own page (live mode): a textured card in front of the
     camera, parented to it, at the top of a 75-degree field of view."""
-    import meshcat.geometry as mg
+    import meshcat.geometry as mg  # (meshcat, imported only where the scene is drawn)
     png, aspect = text_png(lines)
     w = 1.0
     h = w * aspect
@@ -308,7 +309,6 @@ def trace_tail(tips: np.ndarray, hist: History, h: np.ndarray, com: np.ndarray) 
 
 
 def _visual():
-    import pinocchio as pin
     return pin.GeometryType.VISUAL
 
 

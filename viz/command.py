@@ -7,17 +7,19 @@ Bad input raises :class:`slosh_pin.SloshModelError` (exit 2, one line).
 from __future__ import annotations
 
 import math
+import signal
 import sys
 import time
+import webbrowser
 from pathlib import Path
-
-import numpy as np
 
 from .. import files
 from ..errors import SloshModelError
+from ..history import History
 from ..simulate import default_step, simulate_spin
 from ..steady import SteadySpin
 from . import animate
+from .page import StaticWindow, is_ours
 from .plan import DURATION_RANGE, DURATION_TAUS, Plan, fit_history, linear_tau, plan
 from .scene import MAX_DISPLAY_NUTATION_DEG, Stage
 
@@ -99,7 +101,6 @@ def simulate_for_view(sm, rpm: float, nutation_deg: float, duration: float | Non
 
 
 def load_history(path: str, duration: float | None):
-    from ..history import History
     p = Path(path)
     if not p.is_file():
         raise SloshModelError(f"--history {path}: no such file")
@@ -118,7 +119,6 @@ def check_output(path: str, force: bool, inputs: list[str]) -> Path:
     """The --html target: a regular file or a new name in an existing folder (never a symlink,
     directory, FIFO or device, see :func:`slosh_pin.files.check_target`), not one of our inputs, and
     (without --force) absent or a page this tool wrote. Nothing is opened but a regular file."""
-    from .page import is_ours
     p = files.check_target(path, "--html")
     for src in inputs:
         if src and p.exists() and Path(src).exists() and p.resolve() == Path(src).resolve():
@@ -131,7 +131,7 @@ def check_output(path: str, force: bool, inputs: list[str]) -> Path:
 
 def probe_server(url: str, timeout: float = 3.0) -> str:
     """Ask the meshcat server at ``url`` for its web URL; SloshModelError when nobody answers."""
-    import zmq
+    import zmq  # (meshcat's messaging, imported only when a server is probed)
     if not (url.startswith("tcp://") or url.startswith("ipc://")):
         raise SloshModelError(f"--zmq-url {url!r}: expected tcp://HOST:PORT or ipc://PATH")
     ctx = zmq.Context.instance()
@@ -197,8 +197,7 @@ def summary(shown) -> str:
 
 def run(args, load_model) -> int:
     """Entry point of ``slosh-pin view``; ``load_model(args)`` gives the SloshModel (MODEL with --set)."""
-    import meshcat
-    from .page import StaticWindow
+    import meshcat  # (meshcat, imported only when the view runs: start-up of the other commands)
     progress = sys.stderr.isatty()
     if args.html:
         out = check_output(args.html, args.force, [args.model, args.history])
@@ -211,7 +210,6 @@ def run(args, load_model) -> int:
         files.write_text(out, text, label="--html")
         print(f"wrote {out} ({len(text) / 1e6:.2f} MB): {shown.title}; {summary(shown)}")
         if args.open:
-            import webbrowser
             webbrowser.open(out.resolve().as_uri())
         return 0
 
@@ -236,7 +234,6 @@ def run(args, load_model) -> int:
         vis.open()
     if owner:  # the server is our child process: keep it (and the scene) alive until interrupted
         print("serving; press Ctrl+C to stop", flush=True)
-        import signal
 
         def stop(signum, frame):  # TERM/HUP too: exit normally so meshcat's atexit ends its server
             raise KeyboardInterrupt

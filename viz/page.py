@@ -18,13 +18,14 @@ import os
 from pathlib import Path
 
 from .. import files
+from ..version import __version__
 
 GENERATOR = "slosh_pin.viz"
 
 
 def viewer_js() -> str:
     """meshcat's viewer bundle, the same file its server inlines in ``static_html``."""
-    from meshcat.servers.zmqserver import VIEWER_ROOT
+    from meshcat.servers.zmqserver import VIEWER_ROOT  # (meshcat, imported only when a page is made)
     return (Path(VIEWER_ROOT) / "main.min.js").read_text(encoding="utf-8")
 
 
@@ -32,7 +33,7 @@ class StaticWindow:
     """A meshcat ``ViewerWindow`` that records the scene instead of talking to a server."""
 
     def __init__(self):
-        from meshcat.servers.tree import SceneTree
+        from meshcat.servers.tree import SceneTree  # (meshcat, as above)
         self.tree = SceneTree()
         self.zmq_url = None
         self.web_url = None
@@ -41,7 +42,7 @@ class StaticWindow:
         self.readout: dict = {}
 
     def send(self, command) -> None:
-        import umsgpack
+        import umsgpack  # (meshcat's message format, with meshcat)
         from meshcat.servers.tree import SceneTree, find_node
         data = command.lower()
         packed = umsgpack.packb(data)
@@ -69,7 +70,7 @@ class StaticWindow:
     def commands(self) -> list[bytes]:
         """The recorded commands in replay order: per node object, properties, transform; animations
         after every node exists."""
-        from meshcat.servers.tree import walk
+        from meshcat.servers.tree import walk  # (meshcat, as above)
         out, anims = [], []
         for node in walk(self.tree):
             if node.object is not None:
@@ -141,7 +142,6 @@ _JS = r"""
 
 def page(commands: list[bytes], title: str, legend: list[str], readout: dict) -> str:
     """The HTML text: meshcat's viewer, the scene's commands, the legend and the readout."""
-    from .. import __version__
     b64 = [base64.b64encode(c).decode("ascii") for c in commands]
     lines = "".join(
         f'<div class="{"warn" if ln.startswith("EXAGGERATED") else "line"}">{html.escape(ln)}</div>'

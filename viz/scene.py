@@ -19,13 +19,16 @@ pivot frame) is magnified N times, its twist about the arm left true. Slugs are 
 from __future__ import annotations
 
 import math
+import xml.etree.ElementTree as ET
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
 from ..errors import SloshModelError
 from ..history import History
+from ..spin import stack_axes
 from ..urdf import SloshModel
 from .meshes import check_geometry
 
@@ -49,7 +52,7 @@ MAX_DISPLAY_NUTATION_DEG = 80.0
 
 def _shape_extent(geom) -> tuple[float, float]:
     """(radial, axial half-size) of a coal primitive in its own frame, m (a bound for meshes)."""
-    import coal
+    import coal  # (Pinocchio's collision library, optional: only the viewer's shapes need it)
     if isinstance(geom, coal.Sphere):
         return geom.radius, geom.radius
     if isinstance(geom, (coal.Cylinder, coal.Cone, coal.Capsule)):
@@ -94,7 +97,7 @@ def _geometry_object(name, joint, frame, placement, shape, rgba) -> pin.Geometry
 
 def _cylinder_between(name, joint, frame, a, b, radius, rgba) -> pin.GeometryObject:
     """A cylinder from point a to point b (joint frame)."""
-    import coal
+    import coal  # (Pinocchio's collision library, optional: only the viewer's shapes need it)
     a, b = np.asarray(a, float), np.asarray(b, float)
     length = float(np.linalg.norm(b - a))
     placement = pin.SE3(_align_z(b - a), 0.5 * (a + b))
@@ -114,7 +117,7 @@ def visual_model(sm: SloshModel, mesh_dirs=()) -> pin.GeometryModel:
     Mesh files and their textures come only from the URDF's folder tree or ``mesh_dirs``
     (:func:`slosh_pin.viz.meshes.check_geometry`).
     """
-    import coal
+    import coal  # (Pinocchio's collision library, optional: only the viewer's shapes need it)
     model = sm.model
     try:
         geom = pin.buildGeomFromUrdf(model, str(sm.source), pin.GeometryType.VISUAL,
@@ -188,7 +191,6 @@ def visual_model(sm: SloshModel, mesh_dirs=()) -> pin.GeometryModel:
 
 
 def _parent_dir(source):
-    from pathlib import Path
     return Path(str(source)).resolve().parent
 
 
@@ -201,7 +203,6 @@ def _body_frame(sm: SloshModel, joint_id: int) -> int:
 
 def _link_inertia(sm: SloshModel, link: str):
     """(mass, CM, inertia) of one URDF link from the file (fixed parts are merged in the model)."""
-    import xml.etree.ElementTree as ET
     root = ET.parse(str(sm.source)).getroot()
     for el in root.findall("link"):
         if el.get("name") != link:
@@ -222,7 +223,6 @@ def _link_inertia(sm: SloshModel, link: str):
 
 def _root_axes(sm: SloshModel) -> np.ndarray:
     """Columns: the stack's spin axis and two transverse unit vectors (root frame)."""
-    from ..spin import stack_axes
     ax = stack_axes(sm)
     spin = ax.spin
     t1 = ax.transverse
@@ -239,7 +239,6 @@ def stack_extent(sm: SloshModel, geom: pin.GeometryModel) -> tuple[float, float,
     q = pin.neutral(model)
     pin.forwardKinematics(model, data, q)
     pin.updateGeometryPlacements(model, data, geom, gdata)
-    from ..spin import stack_axes
     axes = stack_axes(sm)
     spin, com = axes.spin, axes.com
     radius, lo, hi = 0.0, math.inf, -math.inf
@@ -326,7 +325,6 @@ class Stage:
         self.gdata = pin.GeometryData(self.geom)
         self.exaggerate = float(exaggerate)
         self.radius, self.bottom, self.top = stack_extent(sm, self.geom)
-        from ..spin import stack_axes
         self.axes = stack_axes(sm)
         # the overlay length: from the CM to beyond the far end of the stack
         com_ax = float(self.axes.com @ self.axes.spin)

@@ -12,7 +12,7 @@ import sys
 import numpy as np
 import pinocchio as pin
 
-from .. import __version__
+from ..version import __version__
 from ..errors import SloshModelError
 from . import paper, sweep, timeconst, view
 from .common import UNITS, Parser, UsageError, add_model_options, model_from_args, parse_set

@@ -69,7 +69,7 @@ from ..models import resolve
 from ..so3 import euler_rate_matrix, joint_rotation
 from ..spin import StackAxes, nutation_angle
 from ..units import rpm_to_rad_s
-from ..urdf import SloshModel, load_urdf
+from ..urdf import ROOT_ANGULAR, ROOT_LINEAR, ROOT_POSITION, ROOT_QUATERNION, SloshModel, load_urdf
 
 #: MuJoCo's own bound (mjMINVAL) below which a moving body's principal moment is "zero".
 MJ_MINVAL = 1e-15
@@ -450,15 +450,16 @@ def state_from_pinocchio(m, sm, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarra
     (w,x,y,z); free-flyer linear velocity root frame -> world; pivot rates are child-frame in both
     engines (ball), or hinge-angle rates J^-1 omega (hinges)."""
     qpos, qvel = m.qpos0.copy(), np.zeros(m.nv)
-    rot = joint_rotation(q, 3)
-    qpos[0:3] = q[0:3]
-    qpos[3:7] = [q[6], q[3], q[4], q[5]]
-    qvel[0:3] = rot @ v[0:3]
-    qvel[3:6] = v[3:6]
+    rot = joint_rotation(q, ROOT_QUATERNION.start)
+    x, y, z, w = q[ROOT_QUATERNION]
+    qpos[0:3] = q[ROOT_POSITION]
+    qpos[3:7] = [w, x, y, z]
+    qvel[0:3] = rot @ v[ROOT_LINEAR]
+    qvel[3:6] = v[ROOT_ANGULAR]
     for j in sm.slosh:
         kind, qa, da = _pivot_dofs(m, j.name)
-        qj = q[j.idx_q:j.idx_q + 4]
-        om = v[j.idx_v:j.idx_v + 3]
+        qj = q[j.q_slice]
+        om = v[j.v_slice]
         if kind == "ball":
             qpos[qa:qa + 4] = [qj[3], qj[0], qj[1], qj[2]]
             qvel[da:da + 3] = om
@@ -495,9 +496,9 @@ def physical_state(m, d, joints) -> dict:
 
 def physical_state_pinocchio(sm, q: np.ndarray, v: np.ndarray) -> dict:
     """The same engine-neutral state as :func:`physical_state`, of a slosh_pin state (q, v)."""
-    out = {"root": (joint_rotation(q, 3), v[3:6].copy())}
+    out = {"root": (joint_rotation(q, ROOT_QUATERNION.start), v[ROOT_ANGULAR].copy())}
     for j in sm.slosh:
-        out[j.name] = (joint_rotation(q, j.idx_q), v[j.idx_v:j.idx_v + 3].copy())
+        out[j.name] = (joint_rotation(q, j.idx_q), v[j.v_slice].copy())
     return out
 
 
