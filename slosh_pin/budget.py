@@ -13,8 +13,10 @@ Pinocchio's ``Data`` for a stack grows like nv^3 (per joint, a dozen nv x nv wor
 120    366      1598          33
 ====  ====  ============  ================
 
-A run holds two of them at once (measured peak RSS of ``timeconst`` minus the imports: 2.0 x Data at
-40 and 60 bodies), so the estimate is ``DATA_COPIES * DATA_BYTES_PER_NV3 * nv^3``.
+A run holds two of them at once (measured peak RSS of ``timeconst``, linear or simulate, minus the
+imports: 2.0 x Data at 40 and 60 bodies), so the estimate is ``DATA_COPIES * DATA_BYTES_PER_NV3 * nv^3``;
+``view`` holds nearer four (3.7 x Data at 60 bodies: its stage and the visualiser have their own), and
+checks again with VIEW_DATA_COPIES before it builds them.
 
 The limit is the smaller of MEMORY_FRACTION of physical memory and what the process's address-space
 limit (``ulimit -v``) leaves; the environment variable ``SLOSH_PIN_MEMORY_LIMIT`` (bytes, or with a
@@ -32,6 +34,8 @@ from .errors import SloshModelError
 DATA_BYTES_PER_NV3 = 36
 #: Pinocchio Data objects alive at once in a run (measured peak: 2.0).
 DATA_COPIES = 2
+#: ... and in ``view`` (measured 3.7 at 60 bodies).
+VIEW_DATA_COPIES = 4
 #: Default limit: this fraction of physical memory.
 MEMORY_FRACTION = 0.5
 ENV = "SLOSH_PIN_MEMORY_LIMIT"
@@ -84,13 +88,14 @@ def check_memory(estimate: float, what: str) -> None:
                               f"{human(limit)} ({how})")
 
 
-def model_bytes(nv: int) -> float:
-    """Estimated peak bytes of Pinocchio's Data for a model with ``nv`` velocity variables."""
-    return float(DATA_COPIES * DATA_BYTES_PER_NV3) * float(nv) ** 3
+def model_bytes(nv: int, copies: int = DATA_COPIES) -> float:
+    """Estimated peak bytes of ``copies`` Pinocchio Data for a model with ``nv`` velocity variables."""
+    return float(copies * DATA_BYTES_PER_NV3) * float(nv) ** 3
 
 
-def check_model(n_slosh: int, source: str) -> None:
-    """Refuse, before building anything, a stack of ``n_slosh`` slosh bodies too large for memory."""
+def check_model(n_slosh: int, source: str, copies: int = DATA_COPIES) -> None:
+    """Refuse, before building anything, a stack of ``n_slosh`` slosh bodies too large for memory
+    when ``copies`` Pinocchio Data are alive at once."""
     nv = 6 + 3 * n_slosh
-    check_memory(model_bytes(nv), f"{source}: {n_slosh} slosh bodies (nv = {nv}): Pinocchio's data "
-                 f"({DATA_COPIES} x {DATA_BYTES_PER_NV3} B x nv^3)")
+    check_memory(model_bytes(nv, copies), f"{source}: {n_slosh} slosh bodies (nv = {nv}): Pinocchio's "
+                 f"data ({copies} x {DATA_BYTES_PER_NV3} B x nv^3)")

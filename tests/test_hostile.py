@@ -235,6 +235,12 @@ def test_huge_stack_refused_before_allocating(tmp_path):
             sp.load(small)
         finally:
             del os.environ[budget.ENV]
+    # view holds about four Data (measured 3.7), so it checks again: 20 bodies are 21 MB for
+    # timeconst, 41 MB for view
+    lim = {budget.ENV: "30M"}
+    assert cli("timeconst", small, env=lim).returncode == 0
+    one_line_error(cli("view", small, "--html", tmp_path / "v.html", env=lim), "(4 x 36 B x nv^3)",
+                   "needs about 41.4 MB", "set by SLOSH_PIN_MEMORY_LIMIT")
     with pytest.raises(SloshModelError, match=budget.ENV):
         os.environ[budget.ENV] = "lots"
         try:

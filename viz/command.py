@@ -13,7 +13,7 @@ import time
 import webbrowser
 from pathlib import Path
 
-from .. import files
+from .. import budget, files
 from ..errors import SloshModelError
 from ..history import History
 from ..simulate import default_step, simulate_spin
@@ -164,6 +164,7 @@ def build(args, vis, load_model, progress: bool = False):
     _check_number("--speed", args.speed, 0.0)
     _check_number("--exaggerate", args.exaggerate, 1.0, strict=False)
     sm = load_model(args)
+    budget.check_model(len(sm.slosh), sm.source, copies=budget.VIEW_DATA_COPIES)  # stage + visualiser
     notes = []
     if args.history:
         hist = load_history(args.history, args.duration)
