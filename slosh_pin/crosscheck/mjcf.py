@@ -268,18 +268,18 @@ def _document(name: str, source: str, timestep: float, root_link: str, root_iner
     return "\n".join(out) + "\n"
 
 
-def to_mjcf(model, timestep: float = 2e-3, pivot: str = "auto") -> str:
-    """MJCF text of a :class:`~slosh_pin.urdf.SloshModel`, a URDF path or a bundled model name.
+def to_mjcf(stack, timestep: float = 2e-3, pivot: str = "auto") -> str:
+    """MJCF text of ``stack``: a :class:`~slosh_pin.urdf.SloshModel`, a URDF path or a bundled model name.
 
     For a SloshModel the geometry comes from its source URDF and the pivot stiffness/damping from the
     model itself (so :meth:`SloshModel.with_params` overrides are honoured). ``timestep``: MuJoCo RK4
     step (s). ``pivot``: "auto" (ball joint for isotropic stiffness, else a hinge chain), "ball" or
     "hinges" (module doc).
     """
-    if isinstance(model, SloshModel):
-        sm = model
+    if isinstance(stack, SloshModel):
+        sm = stack
     else:
-        p = resolve(model)
+        p = resolve(stack)
         sm = load_urdf(p, name=p.stem)
     if not (math.isfinite(timestep) and timestep > 0):
         raise SloshModelError(f"{sm.source}: timestep={timestep!r}: must be finite and > 0 s")
@@ -289,14 +289,14 @@ def to_mjcf(model, timestep: float = 2e-3, pivot: str = "auto") -> str:
 
 # --- MuJoCo side (imports mujoco inside the functions) -------------------------------------------
 
-def compile_model(model, timestep: float = 2e-3, pivot: str = "auto"):
-    """A ``mujoco.MjModel`` of ``model`` (as :func:`to_mjcf`)."""
+def compile_model(stack, timestep: float = 2e-3, pivot: str = "auto"):
+    """A ``mujoco.MjModel`` of ``stack`` (as :func:`to_mjcf`)."""
     import mujoco  # (the crosscheck extra, imported only where MuJoCo runs: the converter works without)
-    text = to_mjcf(model, timestep, pivot)
+    text = to_mjcf(stack, timestep, pivot)
     try:
         return mujoco.MjModel.from_xml_string(text)
     except ValueError as e:  # keep MuJoCo's words, but as our error
-        raise SloshModelError(f"{getattr(model, 'source', model)}: MuJoCo rejected the MJCF: {e}") from None
+        raise SloshModelError(f"{getattr(stack, 'source', stack)}: MuJoCo rejected the MJCF: {e}") from None
 
 
 def mass_properties(m) -> StackAxes:
@@ -368,7 +368,7 @@ class MjHistory:
     steps: int
 
 
-def simulate(model, rpm: float = 60.0, nutation_deg: float = 1.0, duration: float = 300.0,
+def simulate(stack, rpm: float = 60.0, nutation_deg: float = 1.0, duration: float = 300.0,
              dt: float = 2e-3, samples_per_spin: float = 8.0, stop_growth: float | None = 10.0,
              qpos0=None, qvel0=None, mj_model=None, pivot: str = "auto") -> MjHistory:
     """Free spin in MuJoCo (RK4, step ``dt`` s) from a ``nutation_deg`` nutation at ``rpm``.
@@ -378,7 +378,7 @@ def simulate(model, rpm: float = 60.0, nutation_deg: float = 1.0, duration: floa
     """
     import mujoco  # (the crosscheck extra, imported only where MuJoCo runs: the converter works without)
     w = rpm_to_rad_s(rpm)
-    m = compile_model(model, dt, pivot) if mj_model is None else mj_model
+    m = compile_model(stack, dt, pivot) if mj_model is None else mj_model
     m.opt.timestep = dt
     axes = mass_properties(m)
     d = mujoco.MjData(m)
@@ -418,11 +418,11 @@ def simulate(model, rpm: float = 60.0, nutation_deg: float = 1.0, duration: floa
     return MjHistory(t_[:n], nut_[:n], e_[:n], h_[:n], p_[:n], q_[:n], v_[:n], dt, k)
 
 
-def time_constant(model, rpm: float = 60.0, duration: float = 300.0, dt: float = 2e-3,
+def time_constant(stack, rpm: float = 60.0, duration: float = 300.0, dt: float = 2e-3,
                   nutation_deg: float = 1.0, **options) -> tuple[Fit, MjHistory]:
     """MuJoCo's nutation time constant: simulate, then :func:`slosh_pin.fit.fit_time_constant` (the
     same log-fit as slosh_pin, skipping the first 10%)."""
-    hist = simulate(model, rpm, nutation_deg=nutation_deg, duration=duration, dt=dt, **options)
+    hist = simulate(stack, rpm, nutation_deg=nutation_deg, duration=duration, dt=dt, **options)
     return fit_time_constant(hist.t, hist.nutation), hist
 
 
