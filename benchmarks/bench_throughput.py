@@ -4,7 +4,7 @@ Accuracy: the engine-neutral state error after T s (1000 s; 100 s with --quick) 
 fine-step reference from the same initial state (slosh_pin's, mapped into MuJoCo): max over the core and
 the pivot of the rotation error (rad) and the rate error / spin rate (slosh_pin.crosscheck.mjcf.state_error). The
 two engines' references differ by more than these errors (their pivot laws differ at second order:
-README, "Independent engine"), so each is held to its own.
+docs/validation.md, "Independent checks"), so each is held to its own.
 
 Throughput: T / wall time of the same ``simulate`` call (history at the default 8 samples per spin in
 both), timed from short runs repeated interleaved. Equal accuracy: each engine's throughput is
@@ -121,7 +121,7 @@ def run(workdir, quick: bool) -> dict:
         "throughput at equal accuracy (interpolated):",
         table(["target error", "slosh_pin rk8", "slosh_pin rk4", "MuJoCo RK4", "ratio ours / MuJoCo"], trows),
         f"the two engines' fine references differ by {cross:.3g} after {T:g} s (second-order pivot-law "
-        "differences; see README)",
+        "differences; see docs/validation.md)",
     ])
     return {"duration_s": T, "curves": curves, "at_target": at_target, "reference_cross_error": cross,
             "text": text}

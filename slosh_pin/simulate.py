@@ -58,9 +58,9 @@ def default_step(spin: SteadySpin, integrator: str = "rk8") -> float:
 #: A run longer than this many steps is refused up front (1e8 steps of ~0.3 ms: over 8 hours).
 MAX_STEPS = 10**8
 
-#: Health checks of every run (see README, "Numerical health"). A run that breaks one stops with a
+#: Health checks of every run (see docs/hardening.md, "Numerical health"). A run that breaks one stops with a
 #: SloshModelError saying when (t, step) and what, instead of returning garbage. The limits are far
-#: above what a healthy run reaches (measured: README) and far below what a diverging one reaches
+#: above what a healthy run reaches (measured: docs/hardening.md) and far below what a diverging one reaches
 #: within a few steps, so they neither trip on long healthy runs nor let garbage through.
 #: | |quaternion| - 1 | of the core's or any slosh joint's quaternion (RKMK keeps them unit to ~1e-15).
 QUATERNION_TOL = 1e-9

@@ -61,8 +61,8 @@ Frame: SAS, origin at the separation plane (SEP) on the SRM centreline, z along 
 
 def triana_pendulum(pendulum_transverse: float = 0.0, pendulum_spin: float | None = None,
                     pivot_above: bool = False) -> str:
-    """The bundled Triana pendulum model; the keyword arguments give the variants of the README's
-    sensitivity study (defaults: the paper's literal reading).
+    """The bundled Triana pendulum model; the keyword arguments give the variants of the sensitivity
+    study in docs/validation.md (defaults: the paper's literal reading).
 
     pendulum_transverse: the pendulum's transverse moments about its CM (kg m^2, paper: 0);
     pendulum_spin: its moment about z (kg m^2, default Io m2 / 145);

@@ -57,7 +57,7 @@ def time_constant(sm: SloshModel, rpm: float = 60.0, method: str = "linear", nut
     10% of the run (:data:`slosh_pin.fit.FIT_SKIP`).
 
     Both methods work about the relative equilibrium :func:`slosh_pin.linear.linearize` settles on
-    (README, "Spin stability") and both refuse, with a SloshModelError, what has no nutation time
+    (docs/stability.md) and both refuse, with a SloshModelError, what has no nutation time
     constant: spin about the intermediate axis, a stack with no nutation, or steady spin that a slosh
     mode makes unstable (:meth:`slosh_pin.steady.SteadySpin.check_time_constant`). (``simulate``
     itself runs such stacks: it only shows what happens.)

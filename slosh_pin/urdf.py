@@ -1,6 +1,6 @@
 """Load a spacecraft with slosh bodies from URDF into a Pinocchio model.
 
-The convention (README, "URDF convention"):
+The convention (docs/urdf.md):
 
 * the root link is the core body and gets a Pinocchio free-flyer joint (6 DOF);
 * ``fixed`` joints merge their child rigidly into the parent (e.g. non-sloshing propellant m3);
@@ -11,7 +11,7 @@ The convention (README, "URDF convention"):
 
 Everything is checked here so that a bad file fails with a :class:`SloshModelError` naming the file,
 the element and the value, never with a traceback from inside Pinocchio. The mass-property rules
-(README, "Bad input"):
+(docs/hardening.md, "Bad input"):
 
 * every ``<inertial>``: mass finite and > 0 kg; an ``<inertia>`` with ixx, iyy, izz (products default
   to 0), all finite, symmetric positive semi-definite (a point mass, inertia 0, is allowed);
@@ -349,7 +349,7 @@ def _parse_slosh(s, joints: dict, source: str):
         raise SloshModelError(f"{source}: <slosh joint={jn!r}>: damping is required (N m s/rad)")
     c = _triple(s.get("damping"), source, f"<slosh joint={jn!r}> damping")
     spring = s.get("spring", DEFAULT_LAW)
-    if spring not in SPRING_LAWS:  # pivot spring laws (README, "The URDF convention"): slosh_pin.springs
+    if spring not in SPRING_LAWS:  # pivot spring laws (docs/urdf.md): slosh_pin.springs
         raise SloshModelError(
             f"{source}: <slosh joint={jn!r}> spring={spring!r}: must be one of {tuple(SPRING_LAWS)}")
     return jn, (kind, k, c, spring)

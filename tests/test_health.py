@@ -2,7 +2,7 @@
 when and what (non-finite state, quaternion norm drift, energy rising with damping on or moving with
 it off, angular momentum drifting); the step comes from the model's fastest mode and can be overridden;
 results are reproducible bit for bit; and long runs keep energy and momentum within the documented
-tolerances (README, "Numerical health").
+tolerances (docs/hardening.md, "Numerical health").
 
 The 10,000 s run takes a few minutes: it runs on demand, ``SLOSH_PIN_LONG=1 pytest -m slow``.
 """
@@ -195,7 +195,7 @@ def test_linearisation_reproducible(triana_pendulum):
     assert a.tau_s == b.tau_s and np.array_equal(a.a, b.a)
 
 
-# --- long runs (README, "Numerical health": measured once, kept as a test on demand) -------------
+# --- long runs (docs/hardening.md, "Numerical health": measured once, kept as a test on demand) ------
 
 LONG = pytest.mark.skipif(not os.environ.get("SLOSH_PIN_LONG"),
                           reason="10,000 s runs take minutes: set SLOSH_PIN_LONG=1")

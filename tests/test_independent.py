@@ -420,7 +420,7 @@ VARIANTS = {  # (builder keyword arguments, the same choice in this file's param
 @pytest.mark.parametrize("name", sorted(VARIANTS))
 def test_builder_variants_match_own_model(name, tmp_path):
     """The sensitivity-study variants written by slosh_pin.builder give the same tau as this file's model
-    with the same choice (so the README's sensitivity table is right, whatever the paper meant)."""
+    with the same choice (so docs/validation.md's sensitivity table is right, whatever the paper meant)."""
     kw_builder, kw_own = VARIANTS[name]
     path = tmp_path / "variant.urdf"
     path.write_text(stacks.triana_pendulum(**kw_builder))

@@ -116,7 +116,7 @@ def test_euler_spring_is_gradient_of_its_energy(triana_euler):
 
 def test_euler_spring_tilt_stiffness_ignores_swirl(triana_euler, triana_pendulum):
     """A pure tilt b on top of a swirl c: the Euler law's restoring torque does not depend on c; the
-    rotation-vector law's grows like ((c/2)/sin(c/2))^2 (the second-order effect in the README)."""
+    rotation-vector law's grows like ((c/2)/sin(c/2))^2 (the second-order effect in docs/validation.md)."""
     def tilt_torque(sm, c):
         q = pin.neutral(sm.model)
         q[7:11] = pin.Quaternion(pin.rpy.rpyToMatrix(0, 0.01, 0) @ pin.exp3(np.array([0, 0, c]))).coeffs()

@@ -1,4 +1,4 @@
-"""A slosh body that tips over: centrifugal softening beats the pivot spring (README, "Spin stability").
+"""A slosh body that tips over: centrifugal softening beats the pivot spring (docs/stability.md).
 
 An on-axis pendulum tilted by theta moves mass off the spin axis; at fixed spin w the effective potential
 V_w = 1/2 k theta^2 - 1/2 w^2 I_spin(theta) then curves down once k < k_c = w^2 B, with (derived here
@@ -208,7 +208,7 @@ def test_tipping_beside_a_very_stiff_mode(tmp_path):
 
 
 def test_readme_tipping_numbers(triana_pendulum):
-    """The README's other tipping numbers: k_c = 27.44 N m/rad at 100 rpm (engine = closed form); the
+    """docs/stability.md's other tipping numbers: k_c = 27.44 N m/rad at 100 rpm (engine = closed form); the
     pendulum with no tilt spring swings out to 89.79 deg (a 1-DOF minimisation of V_w by the independent
     reviewer: 89.788); tipping at k = 5 raises I_spin by 2.8e-4, the spin-rate shift of a conserved H."""
     w100 = 100 * 2 * math.pi / 60
