@@ -7,12 +7,13 @@ nutation angle to grow by e; negative tau means the nutation decays (oblate stac
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from .errors import SloshModelError
-from .fit import fit_time_constant
+from .fit import fit_history, precise_enough
 from .history import History
 from .simulate import simulate_spin
 from .spin import check_stable_spin
@@ -21,19 +22,37 @@ from .urdf import SloshModel
 
 METHODS = ("linear", "simulate")
 
-#: Default simulated time (s) for method="simulate": long enough for a fit to 0.1% on the bundled
-#: models (the log-nutation ripple is < 1e-3 rad); runs stop earlier once nutation grows 10x.
+#: Longest simulated time (s) of a default method="simulate" run: it stops as soon as its own fit has
+#: reached PRECISION (tens to a few hundred seconds on the bundled models and generated stacks), or
+#: once the nutation has grown 10x; an explicit duration runs in full.
 SIM_DURATION = 600.0
+#: Default precision of a simulated time constant: standard error of 1/tau over |1/tau|
+#: (:attr:`slosh_pin.fit.Fit.relative_error`: block scatter and finite-amplitude bias).
+PRECISION = 1e-3
+#: Options only method="simulate" reads (a linear time constant refuses them rather than ignore them).
+SIMULATE_ONLY = ("nutation_deg", "duration", "precision", "dt", "integrator", "rtol", "samples_per_spin",
+                 "stop_growth", "q0", "v0")
 
 
 @dataclass(frozen=True)
 class TimeConstant:
-    """tau_s (s, negative = decaying) and the body-frame nutation frequency (rad/s) by one method."""
+    """tau_s (s, negative = decaying) and the body-frame nutation frequency (rad/s) by one method.
+
+    tau_err_s: its standard error (s): for "linear" the eigenvalue's rounding error bound, for
+    "simulate" the fit's (:class:`slosh_pin.fit.Fit`); ripple: for "simulate", the peak-to-peak residual
+    of log(nutation) about the fitted line (0 for "linear")."""
     method: str
     rpm: float
     tau_s: float
     frequency_rad_s: float
     detail: object = None
+    tau_err_s: float = math.nan
+    ripple: float = 0.0
+
+    def disagrees_with(self, other: "TimeConstant", k: float = 2.0) -> bool:
+        """True when the two time constants differ by more than k times their combined standard error."""
+        err = math.hypot(self.tau_err_s, other.tau_err_s)
+        return not abs(self.tau_s - other.tau_s) <= k * err
 
 
 def nutation_frequency(history: History) -> float:
@@ -48,13 +67,14 @@ def nutation_frequency(history: History) -> float:
     return float(abs(np.polyfit(history.t[n0:], phase[n0:], 1)[0]))
 
 
-def time_constant(sm: SloshModel, rpm: float = 60.0, method: str = "linear", nutation_deg: float = 1.0,
-                  duration: float = SIM_DURATION, **sim_options) -> TimeConstant:
+def time_constant(sm: SloshModel, rpm: float = 60.0, method: str = "linear", **sim_options) -> TimeConstant:
     """Nutation time constant at ``rpm`` by ``method`` ("linear" or "simulate").
 
-    For "simulate": ``nutation_deg`` initial nutation, ``duration`` s, other options passed to
-    :func:`slosh_pin.simulate.simulate` (dt, integrator, stop_growth, progress); the fit skips the first
-    10% of the run (:data:`slosh_pin.fit.FIT_SKIP`).
+    For "simulate": ``nutation_deg`` initial nutation (default 1), ``duration`` s (default: stop once the
+    fit's standard error of 1/tau is at most ``precision`` of it, default :data:`PRECISION`, within
+    :data:`SIM_DURATION`), other options passed to :func:`slosh_pin.simulate.simulate` (dt, integrator,
+    rtol, stop_growth, progress); the fit starts once the start-up transient has settled
+    (:func:`slosh_pin.fit.fit_history`). "linear" refuses those options (:data:`SIMULATE_ONLY`).
 
     Both methods work about the relative equilibrium :func:`slosh_pin.linear.linearize` settles on
     (docs/stability.md) and both refuse, with a SloshModelError, what has no nutation time
@@ -62,27 +82,49 @@ def time_constant(sm: SloshModel, rpm: float = 60.0, method: str = "linear", nut
     mode makes unstable (:meth:`slosh_pin.steady.SteadySpin.check_time_constant`). (``simulate``
     itself runs such stacks: it only shows what happens.)
     """
-    return time_constant_at(SteadySpin.from_rpm(sm, rpm), method, nutation_deg, duration, **sim_options)
+    return time_constant_at(SteadySpin.from_rpm(sm, rpm), method, **sim_options)
 
 
-def time_constant_at(spin: SteadySpin, method: str = "linear", nutation_deg: float = 1.0,
-                     duration: float = SIM_DURATION, **sim_options) -> TimeConstant:
+def _linear(spin: SteadySpin, lin) -> TimeConstant:
+    err = lin.eigenvalue_error[lin.mode] if lin.eigenvalue_error is not None else math.nan
+    rate = 1.0 / lin.tau_s if lin.tau_s else math.inf
+    return TimeConstant("linear", spin.rpm, lin.tau_s, lin.frequency_rad_s, lin,
+                        float(err / rate**2) if rate else math.inf)
+
+
+def time_constant_at(spin: SteadySpin, method: str = "linear", nutation_deg: float | None = None,
+                     duration: float | None = None, precision: float | None = None,
+                     **sim_options) -> TimeConstant:
     """:func:`time_constant` of a :class:`~slosh_pin.steady.SteadySpin`: its linearisation is made once
     and serves both the answer ("linear") and the check before a run ("simulate")."""
     check_stable_spin(spin.sm, spin.axes)
     if method not in METHODS:
         raise SloshModelError(f"method={method!r}: choose one of {', '.join(METHODS)}")
+    if method == "linear":
+        # progress is display only: harmless to a linear time constant
+        given = [k for k, v in (("nutation_deg", nutation_deg), ("duration", duration),
+                                ("precision", precision), *sim_options.items())
+                 if v is not None and k != "progress"]
+        if given:
+            raise SloshModelError(f"{spin.sm.source}: {', '.join(given)}: only method='simulate' uses "
+                                  f"{'it' if len(given) == 1 else 'them'} (the linear time constant has no run)")
     lin = spin.check_time_constant()  # refuses what has no time constant, before any run
     if method == "linear":
-        return TimeConstant("linear", spin.rpm, lin.tau_s, lin.frequency_rad_s, lin)
-    hist = simulate_spin(spin, nutation_deg=nutation_deg, duration=duration, **sim_options)
-    fit = fit_time_constant(hist.t, hist.nutation)
-    return TimeConstant("simulate", spin.rpm, fit.tau_s, nutation_frequency(hist), (fit, hist))
+        return _linear(spin, lin)
+    if precision is not None and not 0 < precision < 1:
+        raise SloshModelError(f"{spin.sm.source}: precision={precision!r}: must be in (0, 1)")
+    stop = precise_enough(precision or PRECISION) if duration is None else None
+    hist = simulate_spin(spin, nutation_deg=1.0 if nutation_deg is None else nutation_deg,
+                         duration=SIM_DURATION if duration is None else duration, stop=stop, **sim_options)
+    fit = fit_history(hist)
+    return TimeConstant("simulate", spin.rpm, fit.tau_s, nutation_frequency(hist), (fit, hist),
+                        fit.tau_err_s, fit.ripple)
 
 
 def time_constants(sm: SloshModel, rpm: float = 60.0, method: str = "both", **options) -> list[TimeConstant]:
     """:func:`time_constant` for "linear", "simulate" or "both" (a list, linear first), about one
-    :class:`~slosh_pin.steady.SteadySpin`."""
+    :class:`~slosh_pin.steady.SteadySpin`; with "both" the simulation's options go to it alone."""
     spin = SteadySpin.from_rpm(sm, rpm)
     methods = METHODS if method == "both" else (method,)
-    return [time_constant_at(spin, m, **options) for m in methods]
+    return [time_constant_at(spin, m, **({} if (m == "linear" and method == "both") else options))
+            for m in methods]

@@ -197,3 +197,14 @@ def test_progress_off_a_terminal_prints_a_line_every_few_seconds():
     lines = out.getvalue().splitlines()
     assert len(lines) == 7  # quiet for 10 s, then one line every 5 s up to 40 s
     assert lines[0].startswith("simulate x: 25 / 100 sim s (25%), 10 s elapsed, ~30 s left")
+
+
+def test_default_simulate_and_fit_on_the_stiff_stack(stiff_stack):
+    """The default simulate-and-fit on the stiff stack: etd4, stopped by its own precision rule well
+    inside SIM_DURATION, within two standard errors (and 0.1%) of the linear time constant."""
+    lin = sp.time_constant(stiff_stack, RPM, "linear")
+    sim = sp.time_constant(stiff_stack, RPM, "simulate")
+    fit, hist = sim.detail
+    assert hist.integrator == "etd4" and hist.t[-1] < 300
+    assert abs(sim.tau_s - lin.tau_s) <= 2 * sim.tau_err_s
+    assert abs(sim.tau_s / lin.tau_s - 1) < 1e-3

@@ -7,8 +7,8 @@ import sys
 
 from ..errors import SloshModelError
 from ..steady import SteadySpin
-from ..timeconst import SIM_DURATION, time_constants
-from .common import UNITS, add_model_options, model_from_args
+from ..timeconst import PRECISION, SIM_DURATION, time_constants
+from .common import UNITS, UsageError, add_model_options, model_from_args
 
 #: Angles (deg) below this print as 0: rounding residue of an equilibrium search, not a deflection.
 ZERO_DEG = 1e-9
@@ -21,9 +21,20 @@ def _json_number(x: float) -> float | None:
 
 def register(sub) -> None:
     t = sub.add_parser("timeconst", help="nutation time constant of a model", description=UNITS)
-    add_model_options(t, duration_default=f"{SIM_DURATION:g} s; used by --method simulate or both")
+    add_model_options(t, duration_default=f"run until the fit's standard error of 1/tau is at most "
+                                          f"--precision, at most {SIM_DURATION:g} s; used by --method "
+                                          "simulate or both")
     t.add_argument("--method", choices=("linear", "simulate", "both"), default="linear",
                    help="linearisation about steady spin, a simulation with an exponential fit, or both")
+    t.add_argument("--precision", type=float, default=None,
+                   help=f"simulate: stop once the standard error of 1/tau is this fraction of it (default: "
+                        f"{PRECISION:g}; not with --duration)")
+    t.add_argument("--rtol", type=float, default=None,
+                   help="simulate: relative tolerance of the error-controlled step (default: the "
+                        "integrator's own, see docs/performance.md)")
+    t.add_argument("--quiet", action="store_true",
+                   help="no progress output on stderr (by default a long simulation reports progress: a "
+                        "bar on a terminal, a line every few seconds otherwise)")
     t.add_argument("--json", action="store_true",
                    help="one JSON object on stdout (results, the options used and the joints' parameters)")
     t.set_defaults(func=run)
@@ -34,27 +45,71 @@ def shown_deg(x: float) -> float:
     return 0.0 if abs(x) < ZERO_DEG else float(x)
 
 
+def _simulate_options(args) -> dict:
+    """The simulation's options from the command line; those given with --method linear are refused."""
+    given = {"--duration": args.duration, "--nutation-deg": args.nutation_deg, "--precision": args.precision,
+             "--rtol": args.rtol}
+    if args.method == "linear":
+        used = [k for k, v in given.items() if v is not None]
+        if used:
+            raise UsageError(f"timeconst: {', '.join(used)} only {'applies' if len(used) == 1 else 'apply'} "
+                             "to --method simulate or both (the linear time constant has no run)")
+        return {}
+    if args.duration is not None and args.precision is not None:
+        raise UsageError("timeconst: --precision stops a run early; with --duration the run is as long as "
+                         "asked: give one of them")
+    opts = {"nutation_deg": args.nutation_deg, "duration": args.duration, "precision": args.precision,
+            "rtol": args.rtol}
+    opts = {k: v for k, v in opts.items() if v is not None}
+    opts["progress"] = not (args.quiet or args.json)
+    return opts
+
+
+def disagreement(res) -> str:
+    """A warning when linear and simulate differ by more than twice their combined standard error."""
+    by = {r.method: r for r in res}
+    if len(by) < 2:
+        return ""
+    lin, sim = by["linear"], by["simulate"]
+    if not math.isfinite(sim.tau_err_s):
+        return (f"warning: simulate {sim.tau_s:.6g} s against linear {lin.tau_s:.6g} s "
+                f"({(sim.tau_s / lin.tau_s - 1) * 100:+.3g}%): the run is too short for the fit to estimate "
+                "its own uncertainty; run longer")
+    if not sim.disagrees_with(lin):
+        return ""
+    return (f"warning: the methods disagree: simulate {sim.tau_s:.6g} +/- {sim.tau_err_s:.2g} s against linear "
+            f"{lin.tau_s:.6g} s ({(sim.tau_s / lin.tau_s - 1) * 100:+.3g}%, more than twice their combined "
+            "standard error): a short or large-amplitude run, or a stack far from small-angle motion")
+
+
 def run(args) -> int:
     sm = model_from_args(args)
     if not sm.slosh:
         raise SloshModelError(f"{sm.source}: no slosh body: no time constant (a rigid spinner's "
                               "nutation neither grows nor decays)")
-    duration = args.duration if args.duration is not None else SIM_DURATION
-    res = time_constants(sm, args.rpm, args.method, nutation_deg=args.nutation_deg, duration=duration,
-                         progress=not args.json and sys.stderr.isatty())
+    opts = _simulate_options(args)
+    res = time_constants(sm, args.rpm, args.method, **opts)
     # both methods work about the same relative equilibrium: say so when it is not the neutral pose
     lin = next((r.detail for r in res if r.method == "linear"), None) or SteadySpin.from_rpm(sm, args.rpm).linearize()
     eq = lin.equilibrium
     deflection = ({j.name: shown_deg(d) for j, d in zip(sm.slosh, eq.deflection_deg)}
                   if eq.deflected else {})
     tilt = shown_deg(math.degrees(math.acos(min(1.0, abs(eq.axes.spin[2])))))
+    warning = disagreement(res)
+    if warning:
+        print(warning, file=sys.stderr)
     if args.json:
-        print(json.dumps(as_json(args, sm, res, deflection, duration), allow_nan=False))
+        print(json.dumps(as_json(args, sm, res, deflection, warning), allow_nan=False))
         return 0
     for r in res:
         kind = "grows" if r.tau_s > 0 else "decays"
+        err = f" +/- {r.tau_err_s:.2g}" if r.method == "simulate" else ""
         print(f"{sm.name} at {args.rpm:g} rpm [{r.method}]: nutation time constant "
-              f"{r.tau_s:.6g} s ({kind}), nutation frequency {r.frequency_rad_s:.6g} rad/s")
+              f"tau = {r.tau_s:.6g}{err} s ({kind}), nutation frequency {r.frequency_rad_s:.6g} rad/s")
+        if r.method == "simulate":
+            fit, hist = r.detail
+            print(f"  simulated {hist.t[-1]:.4g} s ({hist.integrator}), fitted over [{fit.t_start:.4g}, "
+                  f"{fit.t_end:.4g}] s; log-nutation ripple {fit.ripple:.2g} peak to peak")
     if deflection:
         print("  about the deflected relative equilibrium the spin pulls the slosh bodies to: "
               + ", ".join(f"{n} turned {d:.4g} deg" for n, d in deflection.items())
@@ -62,17 +117,23 @@ def run(args) -> int:
     return 0
 
 
-def as_json(args, sm, res, deflection: dict, duration: float) -> dict:
+def as_json(args, sm, res, deflection: dict, warning: str = "") -> dict:
     """The --json object: results, every option used (--set as given) and the joints' parameters."""
     simulated = args.method in ("simulate", "both")
+    sim = next((r for r in res if r.method == "simulate"), None)
     options = {"method": args.method, "rpm": args.rpm, "set": list(args.set or []),
-               "nutation_deg": args.nutation_deg if simulated else None,
-               "duration_s": duration if simulated else None}
+               "nutation_deg": (1.0 if args.nutation_deg is None else args.nutation_deg) if simulated else None,
+               "duration_s": args.duration if simulated else None,
+               "precision": (args.precision or PRECISION) if simulated and args.duration is None else None,
+               "rtol": args.rtol if simulated else None,
+               "simulated_s": float(sim.detail[1].t[-1]) if sim is not None else None}
     joints = {j.name: {"kind": j.kind, "spring": j.spring, "stiffness": list(j.stiffness),
                        "damping": list(j.damping)}
               for j in sm.slosh}
     return {"model": sm.name, "source": sm.source, "rpm": args.rpm, "options": options,
             "slosh_joints": joints,
             "results": [{"method": r.method, "tau_s": _json_number(r.tau_s),
+                         "tau_err_s": _json_number(r.tau_err_s),
                          "frequency_rad_s": _json_number(r.frequency_rad_s)} for r in res],
+            "warning": warning,
             "deflection_deg": deflection}

@@ -1,0 +1,105 @@
+"""The simulate-and-fit time constant's own uncertainty (issue 11): honest (it brackets the independent
+linear time constant), shrinking as a run lengthens, and the default run stops on it."""
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import slosh_pin as sp
+from slosh_pin.fit import block_error, fit_history, fit_time_constant, precise_enough, settled_time
+from slosh_pin.timeconst import PRECISION, SIM_DURATION
+
+
+def test_error_brackets_linear_on_the_bundled_models(bundled_time_constants):
+    """Every bundled model's default simulate-and-fit (stopped by its own precision rule) is within two
+    standard errors of the linear time constant, the error is at most PRECISION of tau, and the run
+    stopped long before SIM_DURATION."""
+    for name, res in bundled_time_constants.items():
+        lin, sim = res["linear"], res["simulate"]
+        fit, hist = sim.detail
+        assert abs(sim.tau_s - lin.tau_s) <= 2 * sim.tau_err_s, (name, sim.tau_s, sim.tau_err_s, lin.tau_s)
+        assert sim.tau_err_s <= PRECISION * abs(sim.tau_s) * 1.0001, name
+        assert hist.t[-1] < SIM_DURATION / 5, name
+        assert not sim.disagrees_with(lin)
+
+
+def test_naive_ols_error_is_far_too_small(triana_slug):
+    """Why blocks: the residual is a deterministic ripple, so the white-noise standard error of the slope
+    over every sample is several times smaller than the block one and would not bracket the linear tau."""
+    h = sp.simulate(triana_slug, 60, duration=60.0)
+    fit = fit_history(h)
+    sel = h.t >= fit.t_start
+    t, y = h.t[sel], np.log(h.nutation[sel])
+    resid = y - np.polyval(np.polyfit(t, y, 1), t)
+    naive = math.sqrt(resid @ resid / (len(t) - 2) / ((t - t.mean()) @ (t - t.mean())))
+    lin = sp.linearize(triana_slug, 60)
+    assert abs(1 / fit.tau_s - 1 / lin.tau_s) > 3 * naive
+    assert block_error(t, np.zeros_like(t), y, False)[0] > 3 * naive
+
+
+def test_error_shrinks_as_a_small_amplitude_run_lengthens():
+    """At 0.3 deg of nutation: the error falls ~10x from a 30 s to a 60 s run (the block scatter and the
+    amplitude fit settle), then grows only slowly with the amplitude the nutation reaches (the
+    finite-amplitude bias the error includes); every length brackets the linear tau."""
+    sm = sp.load("fuse_burnout")
+    lin = sp.linearize(sm, 60)
+    h = sp.simulate(sm, 60, nutation_deg=0.3, duration=240.0, stop_growth=None)
+    errs = []
+    for t_end in (30.0, 60.0, 120.0, 240.0):
+        m = h.t <= t_end
+        f = fit_time_constant(h.t[m], h.nutation[m], slosh_rates=h.joint_rates[m])
+        assert abs(f.tau_s - lin.tau_s) <= 2 * f.tau_err_s, (t_end, f.tau_s, f.tau_err_s)
+        errs.append(f.tau_err_s)
+    assert errs[1] < errs[0] / 10 and max(errs[1:]) < 2 * errs[1], errs
+
+
+def test_settled_time_finds_the_transient():
+    """A synthetic history whose slosh rate carries a start-up transient decaying as exp(-t / 5 s):
+    settled once it is below 5% of the steady response, about 5 ln 10 = 11.5 s."""
+    t = np.linspace(0, 200, 1601)
+    nut = 0.02 * np.exp(t / 800)
+    rates = (nut * (1 + 0.5 * np.exp(-t / 5)))[:, None] * np.array([[1.0, 0.5, 0.2]])
+    assert 9.0 <= settled_time(t, nut, rates) <= 16.0  # blocks of 5 s
+    assert fit_time_constant(t, nut, slosh_rates=rates).t_start == pytest.approx(20.0)  # FIT_SKIP wins
+    slow = (nut * (1 + 0.5 * np.exp(-t / 15)))[:, None] * np.ones((1, 3))
+    assert fit_time_constant(t, nut, slosh_rates=slow).t_start > 30.0
+
+
+def test_exact_exponential_fits_exactly_and_stops():
+    t = np.linspace(0, 400, 3201)
+    nut = 0.01 * np.exp(t / 1000.0)
+    f = fit_time_constant(t, nut)
+    assert f.tau_s == pytest.approx(1000.0, rel=1e-9) and f.tau_err_s < 1e-6
+    assert precise_enough(1e-3)(t, nut, np.zeros((len(t), 0)))
+    assert not precise_enough(1e-3)(t[:50], nut[:50], np.zeros((50, 0)))  # too few samples to judge
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "slosh_pin.cli", "timeconst", *args],
+                          capture_output=True, text=True)
+
+
+def test_cli_reports_error_and_warns_on_disagreement():
+    """A 5 s run is 1.5% off and says so with its error bar (+/- 1.9e+02 s: no disagreement); a 2 s run
+    is too short for any error estimate: a warning on stderr and in the JSON."""
+    r = _cli("triana_slug", "--method", "both", "--duration", "5", "--json", "--quiet")
+    out = json.loads(r.stdout)
+    sim = out["results"][1]
+    assert sim["method"] == "simulate" and abs(sim["tau_s"] - 116.368) < sim["tau_err_s"]
+    r = _cli("triana_slug", "--method", "both", "--duration", "2", "--json", "--quiet")
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert "warning" in r.stderr and "too short" in out["warning"] and out["results"][1]["tau_err_s"] is None
+    r = _cli("triana_slug", "--method", "simulate", "--quiet")
+    assert r.returncode == 0 and " +/- " in r.stdout and "tau = 116.3" in r.stdout
+
+
+def test_cli_refuses_what_linear_ignores():
+    r = _cli("triana_slug", "--duration", "5")
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
+    assert "--duration only applies to --method simulate" in r.stderr
+    with pytest.raises(sp.SloshModelError, match="only method='simulate'"):
+        sp.time_constant(sp.load("triana_slug"), 60, "linear", duration=5.0)
