@@ -66,8 +66,7 @@ def add_model_options(p: argparse.ArgumentParser, simulate: bool = True,
                    help="override a slosh joint's stiffness (N m/rad) or damping (N m s/rad): one value "
                         "or x,y,z; repeatable (default: as in the URDF)")
     if simulate:
-        p.add_argument("--nutation-deg", type=float, default=None,
-                       help="initial nutation angle, degrees (default: 1)")
+        p.add_argument("--nutation-deg", type=float, default=1.0, help="initial nutation angle, degrees")
         p.add_argument("--duration", type=float, default=None,
                        help=f"simulated time, s (default: {duration_default or 'see the command'})")
 

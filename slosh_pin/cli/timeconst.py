@@ -47,8 +47,7 @@ def shown_deg(x: float) -> float:
 
 def _simulate_options(args) -> dict:
     """The simulation's options from the command line; those given with --method linear are refused."""
-    given = {"--duration": args.duration, "--nutation-deg": args.nutation_deg, "--precision": args.precision,
-             "--rtol": args.rtol}
+    given = {"--duration": args.duration, "--precision": args.precision, "--rtol": args.rtol}
     if args.method == "linear":
         used = [k for k, v in given.items() if v is not None]
         if used:
@@ -122,11 +121,11 @@ def as_json(args, sm, res, deflection: dict, warning: str = "") -> dict:
     simulated = args.method in ("simulate", "both")
     sim = next((r for r in res if r.method == "simulate"), None)
     options = {"method": args.method, "rpm": args.rpm, "set": list(args.set or []),
-               "nutation_deg": (1.0 if args.nutation_deg is None else args.nutation_deg) if simulated else None,
-               "duration_s": args.duration if simulated else None,
-               "precision": (args.precision or PRECISION) if simulated and args.duration is None else None,
-               "rtol": args.rtol if simulated else None,
-               "simulated_s": float(sim.detail[1].t[-1]) if sim is not None else None}
+               "nutation_deg": args.nutation_deg if simulated else None,
+               "duration_s": args.duration if simulated else None}
+    if sim is not None:  # what the simulation ran with, and for how long
+        options.update({"precision": (args.precision or PRECISION) if args.duration is None else None,
+                        "rtol": args.rtol, "simulated_s": float(sim.detail[1].t[-1])})
     joints = {j.name: {"kind": j.kind, "spring": j.spring, "stiffness": list(j.stiffness),
                        "damping": list(j.damping)}
               for j in sm.slosh}
