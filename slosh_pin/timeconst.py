@@ -100,6 +100,7 @@ def time_constant_at(spin: SteadySpin, method: str = "linear", nutation_deg: flo
     check_stable_spin(spin.sm, spin.axes)
     if method not in METHODS:
         raise SloshModelError(f"method={method!r}: choose one of {', '.join(METHODS)}")
+    lin = spin.check_time_constant()  # refuses what has no time constant, before any run
     if method == "linear":
         # progress is display only: harmless to a linear time constant
         given = [k for k, v in (("nutation_deg", nutation_deg), ("duration", duration),
@@ -108,8 +109,6 @@ def time_constant_at(spin: SteadySpin, method: str = "linear", nutation_deg: flo
         if given:
             raise SloshModelError(f"{spin.sm.source}: {', '.join(given)}: only method='simulate' uses "
                                   f"{'it' if len(given) == 1 else 'them'} (the linear time constant has no run)")
-    lin = spin.check_time_constant()  # refuses what has no time constant, before any run
-    if method == "linear":
         return _linear(spin, lin)
     if precision is not None and not 0 < precision < 1:
         raise SloshModelError(f"{spin.sm.source}: precision={precision!r}: must be in (0, 1)")
