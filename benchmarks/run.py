@@ -8,6 +8,7 @@
 4. scaling     cost of one linear tau and of one simulated second vs the number of tanks N = 1..32
 5. memory      peak RSS of a 10,000 s simulation with history at the default rate (subprocess)
 6. startup     `slosh-pin timeconst triana_slug` as a fresh process vs `python -c 'import pinocchio'`
+7. stacks      generated stacks: time to a simulated tau within 0.1%, slosh_pin defaults vs MuJoCo RK4; RHS cost; 4x2 sweep
 
 Everything reported is a ratio measured in this run; absolute times (min/median/max over repeats) are
 context. ``--quick`` (the CI smoke test, about a minute) shortens runs and repeats; it must run, not be
@@ -24,7 +25,7 @@ import tempfile
 import time
 from pathlib import Path
 
-BENCHES = ("timeconst", "throughput", "sweep", "scaling", "memory", "startup")
+BENCHES = ("timeconst", "throughput", "sweep", "scaling", "memory", "startup", "stacks")
 
 
 def _args(argv=None):
@@ -56,13 +57,14 @@ def main(argv=None) -> int:
 
     import bench_memory
     import bench_scaling
+    import bench_stacks
     import bench_startup
     import bench_sweep
     import bench_throughput
     import bench_timeconst
     mods = {"timeconst": bench_timeconst, "throughput": bench_throughput, "sweep": bench_sweep,
             "scaling": bench_scaling, "memory": bench_memory,
-            "startup": bench_startup}
+            "startup": bench_startup, "stacks": bench_stacks}
     env = {"python": platform.python_version(), "slosh_pin": slosh_pin.__version__, "pin": pinocchio.__version__,
            "mujoco": mujoco.__version__, "cpus": os.cpu_count(), "machine": platform.machine(),
            "load_average": os.getloadavg() if hasattr(os, "getloadavg") else None,

@@ -1,0 +1,201 @@
+"""Benchmark 7 (issue 11): wall time to a simulated time constant within 0.1% of the linear one, on
+generated stacks of the kinds a new user brings, slosh_pin's defaults against MuJoCo RK4 at its largest
+stable step, side by side in one run.
+
+Kinds (built with slosh_pin.builder, none of them a bundled model): four radial pendulums (45 rpm); a
+core with products of inertia and a pendulum the spin deflects (60 rpm); an oblate core with two radial
+pendulums 0.8 m out (30 rpm, decaying); an off-axis slug, 0.6 m from the spin axis, beside a pendulum (60 rpm);
+two small, heavily damped pendulum bobs (c / I = 1200 1/s, 40 rpm).
+
+slosh_pin: ``sp.time_constant(sm, rpm, "simulate")`` as shipped: the scheme from the spectrum (etd4 on
+the stiff kind, rk8 elsewhere), the run stopped by its fit's own precision rule. MuJoCo: the largest RK4
+step of a ladder that runs 20 s without blowing up (nutation < 3x, finite), halved until its tau is
+within 0.1%, for the shortest duration (from slosh_pin's, doubling) whose same log-fit is within 0.1%;
+the time is that one run. Ratios are medians of interleaved repeats in this run (the machine is shared).
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pinocchio as pin
+
+import slosh_pin as sp
+from slosh_pin.builder import Pendulum, Slug, core_for_totals, write_urdf
+from slosh_pin.crosscheck import mjcf
+from slosh_pin.dynamics import Dynamics
+from slosh_pin.expint import ETD4, deviation_matrix
+from slosh_pin.fit import fit_time_constant
+from slosh_pin.sweep import sweep
+
+from common import fmt_s, load, ring_urdf, table, time_interleaved
+
+TOL = 1e-3
+MJ_STEPS = (0.032, 0.016, 0.008, 0.004, 0.002, 0.001, 0.0005, 0.00025)
+CM_Z = 0.7
+
+
+def _radial(i: int, n: int, mass: float, inertia: float, damping: float, stiffness: float = 5.0,
+            r: float = 0.5, arm: float = 0.1, tilt: float = 0.0) -> Pendulum:
+    a = 2 * math.pi * i / n
+    u = np.array([math.cos(a), math.sin(a), 0.0])
+    arm_v = arm * u + np.array([0.0, 0.0, -tilt])
+    return Pendulum(f"p{i}", f"bob{i}", tuple(r * u + [0, 0, CM_Z]), tuple(arm_v), mass, (inertia,) * 3,
+                    (stiffness,) * 3, (damping,) * 3)
+
+
+def products_urdf() -> str:
+    """A core whose inertia has products (principal axes tilted ~8 deg) and one pendulum hanging 30 deg
+    off radial: the spin deflects it (a relative equilibrium away from neutral)."""
+    tanks = [_radial(0, 1, 60.0, 0.2, 4.0, stiffness=20.0, arm=0.1, tilt=0.06)]
+    inertia = ((1100.0, 40.0, 60.0), (40.0, 1000.0, -30.0), (60.0, -30.0, 400.0))
+    core = core_for_totals("core", 1500.0, (0.02, -0.01, CM_Z), inertia, tanks)
+    return write_urdf("products", core, tanks)
+
+
+def oblate_urdf() -> str:
+    tanks = [_radial(i, 2, 80.0, 0.1, 20.0, r=0.8) for i in range(2)]
+    core = core_for_totals("core", 1200.0, (0, 0, CM_Z), (500.0, 520.0, 900.0), tanks)
+    return write_urdf("oblate", core, tanks)
+
+
+def offaxis_slug_urdf() -> str:
+    """A spherical slug (CM at its pivot) 0.6 m off the spin axis and 0.3 m above the CM, beside a
+    pendulum: the slug's centre circles the spin axis."""
+    tanks = [Slug("slug", "slugbody", (0.6, 0.0, CM_Z + 0.3), 80.0, 1.5, 8.0),
+             _radial(1, 2, 40.0, 0.1, 3.0)]
+    core = core_for_totals("core", 1500.0, (0, 0, CM_Z), (1100.0, 1050.0, 400.0), tanks)
+    return write_urdf("offaxis_slug", core, tanks)
+
+
+def damped_urdf() -> str:
+    tanks = [_radial(i, 2, 30.0, 0.05, 60.0) for i in range(2)]
+    core = core_for_totals("core", 1500.0, (0, 0, CM_Z), (1100.0, 1100.0, 400.0), tanks)
+    return write_urdf("damped", core, tanks)
+
+
+KINDS = {  # name: (URDF text, rpm)
+    "four radial pendulums": (lambda: ring_urdf(4), 45.0),
+    "products of inertia, deflected pendulum": (products_urdf, 60.0),
+    "oblate core, two pendulums": (oblate_urdf, 30.0),
+    "off-axis slug and a pendulum": (offaxis_slug_urdf, 60.0),
+    "heavily damped small bobs (c/I = 1200 1/s)": (damped_urdf, 40.0),
+}
+
+
+def _stable(sm, rpm, m, dt) -> bool:
+    try:
+        h = mjcf.simulate(sm, rpm, duration=20.0, dt=dt, mj_model=m, stop_growth=None)
+    except (sp.SloshModelError, ValueError, FloatingPointError):
+        return False
+    return bool(np.all(np.isfinite(h.nutation)) and h.nutation.max() < 3 * h.nutation[0])
+
+
+def _mj_tau(sm, rpm, m, dt, duration) -> float:
+    """MuJoCo's tau from a run of ``duration`` s at step ``dt``; NaN when the run blows up (its nutation
+    leaves the 10x window within a few samples)."""
+    h = mjcf.simulate(sm, rpm, duration=duration, dt=dt, mj_model=m)
+    try:
+        return fit_time_constant(h.t, h.nutation).tau_s
+    except sp.SloshModelError:
+        return math.nan
+
+
+def mujoco_route(sm, rpm, m, ref: float, d0: float) -> dict | None:
+    """Largest stable RK4 step, halved until within TOL; the shortest duration (from d0, doubling) within TOL."""
+    stable = [dt for dt in MJ_STEPS if _stable(sm, rpm, m, dt)]
+    if not stable:
+        return None
+    first = stable[0]
+    for dt in MJ_STEPS[MJ_STEPS.index(first):]:
+        d = d0
+        while d <= 600.0:
+            tau = _mj_tau(sm, rpm, m, dt, d)
+            if not math.isfinite(tau):
+                break
+            if abs(tau / ref - 1) <= TOL:
+                return {"dt_s": dt, "largest_stable_dt_s": first, "duration_s": d, "tau_s": tau}
+            d *= 2
+    return None
+
+
+def stage_costs(workdir, repeats: int) -> dict:
+    """One right-hand side of a one-tank stack (triana_pendulum) against a bare pin.aba on the same
+    state: Dynamics.acceleration (an rk8 stage's force evaluation), one etd4 stage (acceleration plus its
+    chart: N(z) = F(z) - L z), pin.aba alone."""
+    sm = sp.load("triana_pendulum")
+    lin = sp.linearize(sm, 60.0)
+    eq = lin.equilibrium
+    dyn = Dynamics(sm)
+    q, v = eq.initial_state(sm, 1.0)
+    tau = np.zeros(sm.model.nv)
+    data = sm.model.createData()
+    etd = ETD4(sm.model, dyn.acceleration, eq.q, eq.v, deviation_matrix(lin.a, eq.v[:6]))
+    z = etd.deviation(q, v)
+    calls = {"pin.aba": lambda: pin.aba(sm.model, data, q, v, tau),
+             "Dynamics.acceleration": lambda: dyn.acceleration(q, v),
+             "etd4 stage N(z)": lambda: etd.remainder(z)}
+    t = time_interleaved(calls, repeats, inner={k: 2000 for k in calls})
+    return {k: v["median"] for k, v in t.items()}
+
+
+def sweep_4x2(workdir) -> dict:
+    """The issue's 4 x 2 simulate sweep, damping 1-100 N m s/rad on one tank of a three-tank ring,
+    20 and 60 rpm, on 2 worker processes (its default simulate-and-fit per point)."""
+    sm = load(workdir, "ring3", ring_urdf(3))
+    t0 = time.perf_counter()
+    rows = sweep(sm, {"p0.damping": [1.0, 10.0, 30.0, 100.0], "rpm": [20.0, 60.0]}, method="simulate",
+                 workers=2)
+    wall = time.perf_counter() - t0
+    return {"wall_s": wall, "errors": [r["error"] for r in rows if r["error"]], "points": len(rows)}
+
+
+def run(workdir, quick: bool) -> dict:
+    repeats = 1 if quick else 3
+    rows, out = [], {}
+    kinds = {k: KINDS[k] for k in (list(KINDS)[0], list(KINDS)[-1])} if quick else KINDS  # quick: CI smoke
+    for kind, (text, rpm) in kinds.items():
+        name = kind.split(",")[0].replace(" ", "_")[:20]
+        sm = load(workdir, name, text())
+        lin = sp.time_constant(sm, rpm, "linear")
+        sim = sp.time_constant(sm, rpm, "simulate")
+        fit, hist = sim.detail
+        m = mjcf.compile_model(sm)
+        mj = mujoco_route(sm, rpm, m, lin.tau_s, max(40.0, math.ceil(hist.t[-1])))
+        calls = {"slosh_pin": lambda sm=sm, rpm=rpm: sp.time_constant(sm, rpm, "simulate")}
+        if mj:
+            calls["mujoco"] = lambda sm=sm, rpm=rpm, m=m, mj=mj: _mj_tau(sm, rpm, m, mj["dt_s"], mj["duration_s"])
+        timing = time_interleaved(calls, repeats)
+        t_sp = timing["slosh_pin"]["median"]
+        t_mj = timing["mujoco"]["median"] if mj else math.nan
+        err = sim.tau_s / lin.tau_s - 1
+        out[kind] = {"rpm": rpm, "tau_linear_s": lin.tau_s, "tau_simulate_s": sim.tau_s,
+                     "tau_err_s": sim.tau_err_s, "error": err, "integrator": hist.integrator,
+                     "simulated_s": float(hist.t[-1]), "mujoco": mj, "timing_s": timing,
+                     "ratio_mujoco_over_slosh_pin": t_mj / t_sp}
+        rows.append([kind, f"{rpm:g}", f"{lin.tau_s:.2f}",
+                     f"{sim.tau_s:.2f} +/- {sim.tau_err_s:.2g} ({err * 100:+.3f}%)",
+                     f"{hist.integrator}, {hist.t[-1]:.0f} s", fmt_s(t_sp),
+                     (f"dt {mj['dt_s']:g} (stable {mj['largest_stable_dt_s']:g}), {mj['duration_s']:g} s"
+                      if mj else "not within 0.1%"), fmt_s(t_mj), f"{t_mj / t_sp:.1f}x"])
+    ratios = {k: v["ratio_mujoco_over_slosh_pin"] for k, v in out.items()}
+    within = all(abs(v["error"]) <= TOL for v in out.values())
+    damped = out[list(kinds)[-1]]["ratio_mujoco_over_slosh_pin"]
+    targets = {"every simulated tau within 0.1% of linear": within,
+               "no slower than MuJoCo RK4 on every kind": all(r >= 1 for r in ratios.values()),
+               ">= 10x faster on the heavily damped kind": damped >= 10}
+    stages = stage_costs(workdir, repeats)
+    sw = sweep_4x2(workdir)
+    targets["one stage of a one-tank stack <= 5 us"] = stages["Dynamics.acceleration"] <= 5e-6
+    targets["4 x 2 simulate sweep < 60 s on 2 workers"] = sw["wall_s"] < 60 and not sw["errors"]
+    text = "\n".join([
+        table(["stack", "rpm", "tau linear (s)", "slosh_pin simulate (s)", "slosh_pin run",
+               "slosh_pin time", "MuJoCo RK4 route", "MuJoCo time", "MuJoCo / slosh_pin"], rows),
+        "one right-hand side, one-tank stack (medians): " + ", ".join(
+            f"{k} {fmt_s(v)} ({v / stages['pin.aba']:.1f}x pin.aba)" for k, v in stages.items()),
+        f"4 x 2 simulate sweep (three-tank ring, damping 1-100 N m s/rad, 20/60 rpm), 2 workers: "
+        f"{sw['wall_s']:.1f} s, {sw['points']} points, {len(sw['errors'])} failed",
+        "targets: " + "; ".join(f"{k}: {'MET' if v else 'NOT MET'}" for k, v in targets.items())])
+    return {"kinds": out, "ratios": ratios, "stage_cost_s": stages, "sweep_4x2": sw, "targets": targets,
+            "text": text}
