@@ -16,6 +16,7 @@ the time is that one run. Ratios are medians of interleaved repeats in this run 
 from __future__ import annotations
 
 import math
+import os
 import time
 
 import numpy as np
@@ -152,6 +153,17 @@ def sweep_4x2(workdir) -> dict:
 
 
 def run(workdir, quick: bool) -> dict:
+    """The table, the stage costs and the sweep; from inside ``workdir``, where MuJoCo writes its
+    MUJOCO_LOG.TXT when the stable-step search probes an unstable step."""
+    here = os.getcwd()
+    os.chdir(workdir)
+    try:
+        return _run(workdir, quick)
+    finally:
+        os.chdir(here)
+
+
+def _run(workdir, quick: bool) -> dict:
     repeats = 1 if quick else 3
     rows, out = [], {}
     kinds = {k: KINDS[k] for k in (list(KINDS)[0], list(KINDS)[-1])} if quick else KINDS  # quick: CI smoke
