@@ -21,6 +21,7 @@ from .tank import fill_fraction, slug_inertia
 from .timeconst import TimeConstant, time_constant, time_constants
 from .urdf import SloshJoint, SloshModel, load_urdf
 from .version import __version__
+from .viz.notebook import ViewPage, view
 
 
 
@@ -31,7 +32,7 @@ def linearize(sm: SloshModel, rpm: float = 60.0, refuse_unstable: bool = True) -
     form, ``w=`` keyword-only."""
     return SteadySpin.from_rpm(sm, rpm).linearize(refuse_unstable)
 
-__all__ = ["SloshModelError", "SloshModel", "SloshJoint", "SteadySpin", "History", "LinearResult",
+__all__ = ["view", "ViewPage", "SloshModelError", "SloshModel", "SloshJoint", "SteadySpin", "History", "LinearResult",
            "TimeConstant", "load", "load_urdf", "models", "simulate", "sweep", "linearize", "time_constant",
            "time_constants", "fit_time_constant", "stack_axes", "flatley_damping", "flatley_tau_min",
            "fill_fraction", "slug_inertia", "__version__"]

@@ -158,36 +158,59 @@ def _check_number(name: str, value, low: float, strict: bool = True) -> None:
         raise SloshModelError(f"{name} {value!r}: must be finite and {'>' if strict else '>='} {low:g}")
 
 
-def build(args, vis, load_model, progress: bool = False):
-    """Model (``load_model(args)``), history and stage from the arguments, shown in ``vis``; returns
-    (stage, hist, shown)."""
+def planned_history(sm, rpm: float, nutation_deg: float, duration: float | None, exaggerate: float,
+                    progress: bool = False):
+    """(history, factor, notes): the run the viewer shows, with the factor decided before it."""
+    spin, dt, chosen = plan_for_view(sm, rpm, nutation_deg, duration, exaggerate)
+    return run_plan(spin, dt, chosen, nutation_deg, progress), chosen.exaggerate, [chosen.note]
+
+
+def show_history(vis, sm, hist, exaggerate: float = 1.0, notes=(), strobe: bool = False,
+                 speed: float | None = None, mesh_dirs=()):
+    """Show ``hist`` of ``sm`` in ``vis`` (the factor capped on the angles reached); returns (stage,
+    shown) with the notes (what was changed and why) in ``shown.info["notes"]`` and the legend."""
+    factor, note = fit_history(hist.nutation, exaggerate)  # large-angle growth beyond the prediction
+    notes = [n for n in [*notes, note] if n]
+    stage = Stage(sm, exaggerate=factor, mesh_dirs=mesh_dirs)
+    shown = animate.show(vis, stage, hist, speed=speed, strobe=strobe)
+    shown.legend.extend(f"note: {n}" for n in notes)
+    shown.info["notes"] = notes
+    return stage, shown
+
+
+def static_page(sm, hist, exaggerate: float = 1.0, notes=(), strobe: bool = False,
+                speed: float | None = None, mesh_dirs=()):
+    """(HTML text of one self-contained page, shown): :func:`show_history` into a server-less window."""
+    import meshcat  # heavy (zmq, tornado): only a view pays for it
+    from .page import StaticWindow
+    window = StaticWindow()
+    vis = meshcat.Visualizer(window=window)
+    _, shown = show_history(vis, sm, hist, exaggerate, notes, strobe, speed, mesh_dirs)
+    window.title, window.legend = shown.title, shown.legend
+    window.readout = animate.readout(hist, shown.speed)
+    return vis.static_html(), shown
+
+
+def history_from_args(args, sm, progress: bool = False):
+    """(history, factor, notes) from the command's arguments: replayed or simulated."""
     _check_number("--speed", args.speed, 0.0)
     _check_number("--exaggerate", args.exaggerate, 1.0, strict=False)
-    sm = load_model(args)
     budget.check_model(len(sm.slosh), sm.source, copies=budget.VIEW_DATA_COPIES)  # stage + visualiser
-    notes = []
     if args.history:
         hist = load_history(args.history, args.duration)
         used = [f for f, d in (("--rpm", 60.0), ("--nutation-deg", 1.0)) if getattr(args, f[2:].replace("-", "_")) != d]
         if used or args.set:
             print(f"slosh-pin view: replaying {args.history}: {', '.join(used + (['--set'] if args.set else []))} "
                   "not used", file=sys.stderr)
-        factor = args.exaggerate
-    else:
-        if args.duration is not None:
-            _check_number("--duration", args.duration, 0.0)
-        spin, dt, chosen = plan_for_view(sm, args.rpm, args.nutation_deg, args.duration, args.exaggerate)
-        notes.append(chosen.note)
-        hist = run_plan(spin, dt, chosen, args.nutation_deg, progress)
-        factor = chosen.exaggerate
-    factor, note = fit_history(hist.nutation, factor)  # large-angle growth beyond the prediction
-    notes = [n for n in notes + [note] if n]
-    for n in notes:
+        return hist, args.exaggerate, []
+    if args.duration is not None:
+        _check_number("--duration", args.duration, 0.0)
+    return planned_history(sm, args.rpm, args.nutation_deg, args.duration, args.exaggerate, progress)
+
+
+def print_notes(shown) -> None:
+    for n in shown.info["notes"]:
         print(f"slosh-pin view: note: {n}", file=sys.stderr)
-    stage = Stage(sm, exaggerate=factor, mesh_dirs=getattr(args, "mesh_dir", ()))
-    shown = animate.show(vis, stage, hist, speed=args.speed, strobe=args.strobe)
-    shown.legend.extend(f"note: {n}" for n in notes)
-    return stage, hist, shown
 
 
 def summary(shown) -> str:
@@ -202,12 +225,10 @@ def run(args, load_model) -> int:
     progress = sys.stderr.isatty()
     if args.html:
         out = check_output(args.html, args.force, [args.model, args.history])
-        window = StaticWindow()
-        vis = meshcat.Visualizer(window=window)
-        _, hist, shown = build(args, vis, load_model, progress)
-        window.title, window.legend = shown.title, shown.legend
-        window.readout = animate.readout(hist, shown.speed)
-        text = vis.static_html()
+        sm = load_model(args)
+        hist, factor, notes = history_from_args(args, sm, progress)
+        text, shown = static_page(sm, hist, factor, notes, args.strobe, args.speed, args.mesh_dir)
+        print_notes(shown)
         files.write_text(out, text, label="--html")
         print(f"wrote {out} ({len(text) / 1e6:.2f} MB): {shown.title}; {summary(shown)}")
         if args.open:
@@ -224,7 +245,10 @@ def run(args, load_model) -> int:
         owner = True
     vis[animate.ROOT].delete()
     vis[animate.HUD].delete()
-    _, hist, shown = build(args, vis, load_model, progress)
+    sm = load_model(args)
+    hist, factor, notes = history_from_args(args, sm, progress)
+    _, shown = show_history(vis, sm, hist, factor, notes, args.strobe, args.speed, args.mesh_dir)
+    print_notes(shown)
     animate.hud(vis, [shown.title] + [ln for ln in shown.legend if ln.startswith("EXAGGERATED")]
                 + [shown.legend[1], shown.legend[2]])
     print(f"{shown.title}; {summary(shown)}")
