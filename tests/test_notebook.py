@@ -1,6 +1,7 @@
 """``sp.view``: a page a notebook shows inline (an iframe whose srcdoc is the viewer's page)."""
 import html
 import io
+import os
 import re
 from pathlib import Path
 
@@ -9,7 +10,7 @@ import pytest
 from PIL import Image
 
 import slosh_pin as sp
-from slosh_pin.viz.browser import Chromium, find_chromium
+from browser import Chromium, find_chromium
 
 
 @pytest.fixture(scope="module")
@@ -54,9 +55,12 @@ def test_a_history_is_replayed_with_its_model(triana_slug):
 
 
 @pytest.mark.browser
-@pytest.mark.skipif(find_chromium() is None, reason="needs chromium (apt-get install chromium)")
 def test_the_inline_cell_renders(page, tmp_path):
     """The cell as a notebook would embed it: the page inside draws the stack (not a blank frame)."""
+    if find_chromium() is None:  # as tests/test_viz_browser.py: required under CI
+        if os.environ.get("CI"):
+            pytest.fail("CI: chromium is required for the browser tests (apt-get install chromium)")
+        pytest.skip("no chromium (apt-get install chromium)")
     host = tmp_path / "notebook.html"
     host.write_text(f"<html><body style='margin:0'>{page._repr_html_()}</body></html>")
     with Chromium(width=900, height=600) as b:
