@@ -25,7 +25,7 @@ import tempfile
 import time
 from pathlib import Path
 
-BENCHES = ("timeconst", "throughput", "sweep", "scaling", "memory", "startup", "stacks")
+BENCHES = ("timeconst", "throughput", "sweep", "scaling", "memory", "startup", "stacks", "montecarlo")
 
 
 def _args(argv=None):
@@ -57,6 +57,7 @@ def main(argv=None) -> int:
 
     import bench_memory
     import bench_scaling
+    import bench_montecarlo
     import bench_stacks
     import bench_startup
     import bench_sweep
@@ -64,7 +65,7 @@ def main(argv=None) -> int:
     import bench_timeconst
     mods = {"timeconst": bench_timeconst, "throughput": bench_throughput, "sweep": bench_sweep,
             "scaling": bench_scaling, "memory": bench_memory,
-            "startup": bench_startup, "stacks": bench_stacks}
+            "startup": bench_startup, "stacks": bench_stacks, "montecarlo": bench_montecarlo}
     env = {"python": platform.python_version(), "slosh_pin": slosh_pin.__version__, "pin": pinocchio.__version__,
            "mujoco": mujoco.__version__, "cpus": os.cpu_count(), "machine": platform.machine(),
            "load_average": os.getloadavg() if hasattr(os, "getloadavg") else None,

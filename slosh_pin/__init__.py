@@ -14,9 +14,11 @@ from .history import History
 from .linear import LinearResult
 from .models import load
 from .simulate import simulate
+from .sensitivity import Sensitivities, sensitivities
 from .spin import stack_axes
 from .steady import SteadySpin
-from .sweep import sweep
+from .studies import WorstCase, sample, worst_case
+from .sweep import sweep  # (the old module, imported after studies so the name stays the function)
 from .tank import fill_fraction, slug_inertia
 from .timeconst import TimeConstant, time_constant, time_constants
 from .urdf import SloshJoint, SloshModel, load_urdf
@@ -32,7 +34,9 @@ def linearize(sm: SloshModel, rpm: float = 60.0, refuse_unstable: bool = True) -
     form, ``w=`` keyword-only."""
     return SteadySpin.from_rpm(sm, rpm).linearize(refuse_unstable)
 
-__all__ = ["view", "ViewPage", "SloshModelError", "SloshModel", "SloshJoint", "SteadySpin", "History", "LinearResult",
-           "TimeConstant", "load", "load_urdf", "models", "simulate", "sweep", "linearize", "time_constant",
-           "time_constants", "fit_time_constant", "stack_axes", "flatley_damping", "flatley_tau_min",
-           "fill_fraction", "slug_inertia", "__version__"]
+
+__all__ = ["view", "ViewPage", "SloshModelError", "SloshModel", "SloshJoint", "SteadySpin", "History",
+           "LinearResult", "TimeConstant", "load", "load_urdf", "models", "simulate", "sweep", "sample", "worst_case",
+           "WorstCase", "sensitivities", "Sensitivities", "linearize", "time_constant", "time_constants",
+           "fit_time_constant", "stack_axes", "flatley_damping", "flatley_tau_min", "fill_fraction", "slug_inertia",
+           "__version__"]

@@ -197,8 +197,14 @@ def linearize_at(sm: SloshModel, eq: RelativeEquilibrium, dyn: Dynamics) -> Line
     w, axes, q, v = eq.w, eq.axes, eq.q, eq.v
     check_stable_spin(sm, axes)
     check_nutation_exists(sm, axes)
+    return linear_result(sm, eq, state_matrix(sm, q, v, dyn), dyn)
+
+
+def linear_result(sm: SloshModel, eq: RelativeEquilibrium, a: np.ndarray, dyn: Dynamics) -> LinearResult:
+    """The nutation mode of the state matrix ``a`` about ``eq`` (the eigen-analysis of
+    :func:`linearize_at`; studies call it directly on matrices they assemble themselves)."""
+    w, axes, q = eq.w, eq.axes, eq.q
     model = sm.model
-    a = state_matrix(sm, q, v, dyn)
     if not np.all(np.isfinite(a)):  # e.g. masses or inertias so extreme that the derivatives overflow
         raise SloshModelError(
             f"{sm.source}: the linearisation at {w:.6g} rad/s is not finite (mass properties, stiffness "

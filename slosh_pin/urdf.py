@@ -36,6 +36,7 @@ import pinocchio as pin
 
 from .budget import check_model
 from .errors import SloshModelError, finite_numbers
+from .params import PARAMS, joint_updates
 from .springs import DEFAULT_LAW, SPRING_LAWS
 
 SLOSH_KINDS = ("pendulum", "slug")
@@ -129,22 +130,25 @@ class SloshModel:
         return (("core body (free-flyer)", ROOT_QUATERNION),) + tuple(
             (f"slosh joint {j.name!r}", j.q_slice) for j in self.slosh)
 
-    def with_params(self, **overrides) -> "SloshModel":
-        """Copy with pivot parameters replaced, e.g. ``with_params(tank_pivot_damping=10.0)``.
+    def set(self, settings, value=None) -> "SloshModel":
+        """Copy with pivot parameters set in the parameter language (:mod:`slosh_pin.params`):
+        ``sm.set("tank_*.damping", 10.0)`` or ``sm.set({"tank_pivot.stiffness.xy": 30.0, ...})``.
+        A glob ties every matching slosh joint to the value; SI units (N m/rad, N m s/rad)."""
+        settings = {settings: value} if isinstance(settings, str) else dict(settings)
+        return self.with_joint_params(joint_updates(self.slosh, settings, self.source))
 
-        Keys are ``JOINT_stiffness`` / ``JOINT_damping`` (or a dict via :meth:`with_joint_params`);
-        values one number or three (x, y, z), SI units.
-        """
-        by_joint: dict[str, dict] = {}
+    def with_params(self, **overrides) -> "SloshModel":
+        """Copy with pivot parameters replaced, e.g. ``with_params(tank_pivot_damping=10.0)``: the
+        keyword spelling of :meth:`set` (``JOINT_stiffness`` / ``JOINT_damping``, all three axes)."""
+        settings = {}
         for key, value in overrides.items():
-            for param in ("stiffness", "damping"):
-                if key.endswith("_" + param):
-                    by_joint.setdefault(key[: -len(param) - 1], {})[param] = value
-                    break
-            else:
+            joint, _, param = key.rpartition("_")
+            if param not in PARAMS or not joint:
                 raise SloshModelError(
                     f"{self.source}: unknown parameter {key!r}: use JOINT_stiffness or JOINT_damping")
-        return self.with_joint_params(by_joint)
+            self.joint(joint)  # an exact name (no glob in a keyword): raises listing the joints
+            settings[f"{joint}.{param}"] = value
+        return self.set(settings)
 
     def with_joint_params(self, params: dict[str, dict]) -> "SloshModel":
         """Copy with ``{joint: {"stiffness": k, "damping": c}}`` replaced (N m/rad, N m s/rad)."""

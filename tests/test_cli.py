@@ -61,7 +61,7 @@ def test_sweep_csv_and_minimum(tmp_path):
     for row in rows[::50]:
         c = float(row["tank_pivot.damping"])
         assert float(row["tau_s"]) == pytest.approx(
-            sp.time_constant(sm.with_params(tank_pivot_damping=c), 60).tau_s, rel=1e-12)
+            sp.time_constant(sm.with_params(tank_pivot_damping=c), 60).tau_s, rel=1e-9)  # (fast path)
     assert f"minimum tau = {min(taus):.6g} s" in r.stdout
 
 
@@ -75,7 +75,8 @@ def test_sweep_grid(tmp_path):
     for row in rows:
         k, rpm = float(row["tank_pivot.stiffness.xy"]), float(row["rpm"])
         ref = sp.time_constant(sm.with_params(tank_pivot_stiffness=(k, k, 0.0)), rpm).tau_s
-        assert float(row["tau_s"]) == pytest.approx(ref, rel=1e-12)
+        # (the sweep's affine fast path sums A0 + k B: the same matrix to rounding, ~1e-11 in tau)
+        assert float(row["tau_s"]) == pytest.approx(ref, rel=1e-9)
 
 
 @pytest.mark.parametrize("args, expect", [

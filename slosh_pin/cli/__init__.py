@@ -14,10 +14,10 @@ import pinocchio as pin
 
 from ..version import __version__
 from ..errors import SloshModelError
-from . import paper, sweep, timeconst, view
+from . import paper, sweep, timeconst, view, worst
 from .common import UNITS, Parser, UsageError, add_model_options, model_from_args, parse_set
 
-COMMANDS = (timeconst, sweep, paper, view)
+COMMANDS = (timeconst, sweep, worst, paper, view)
 
 
 def version() -> str:

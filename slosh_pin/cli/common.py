@@ -3,8 +3,9 @@ from __future__ import annotations
 
 import argparse
 
-from ..models import load, names
 from ..errors import NUMBER, SloshModelError
+from ..models import load, names
+from ..params import parse_assignment
 
 UNITS = ("Units: SI (kg, m, s, rad, N m); spin rate in rpm; stiffness N m/rad, damping N m s/rad; "
          "time constants in s (negative = nutation decays); frequencies in rad/s (body frame).")
@@ -34,17 +35,16 @@ class Parser(argparse.ArgumentParser):
         raise UsageError(f"{self.prog}: {message}")
 
 
-def parse_set(items: list[str] | None) -> dict[str, dict]:
-    """``["tank_pivot.damping=10", "j.stiffness=1,2,3"]`` -> ``{"tank_pivot": {"damping": "10"}, ...}``."""
-    out: dict[str, dict] = {}
+def parse_set(items: list[str] | None) -> dict[str, object]:
+    """``--set NAME=VALUE`` items in the parameter language (:mod:`slosh_pin.params`), e.g.
+    ``tank_*.damping=10`` or ``j.stiffness=1,2,3`` or ``j.damping.xy=4`` -> ``{NAME: value}`` (a float
+    when one number, else the text); a name given twice is an error."""
+    out: dict[str, object] = {}
     for item in items or []:
-        key, sep, value = item.partition("=")
-        joint, dot, param = key.partition(".")
-        if not sep or not dot or not joint or not param or not value:
-            raise UsageError(f"--set {item!r}: expected JOINT.PARAM=VALUE (PARAM: stiffness or damping)")
-        if param not in ("stiffness", "damping"):
-            raise UsageError(f"--set {item!r}: unknown parameter {param!r} (use stiffness or damping)")
-        out.setdefault(joint, {})[param] = value
+        name, value = parse_assignment(item, "--set")
+        if name in out:
+            raise UsageError(f"--set {name}: given twice")
+        out[name] = float(value) if NUMBER.fullmatch(value) else value
     return out
 
 
@@ -62,9 +62,10 @@ def add_model_options(p: argparse.ArgumentParser, simulate: bool = True,
     p.add_argument("model", metavar="MODEL",
                    help=f"URDF file, or a bundled model: {', '.join(names())}")
     p.add_argument("--rpm", type=float, default=60.0, help="spin rate, rpm")
-    p.add_argument("--set", action="append", metavar="JOINT.PARAM=VALUE",
-                   help="override a slosh joint's stiffness (N m/rad) or damping (N m s/rad): one value "
-                        "or x,y,z; repeatable (default: as in the URDF)")
+    p.add_argument("--set", action="append", metavar="NAME=VALUE",
+                   help="override a slosh joint's stiffness (N m/rad) or damping (N m s/rad): NAME is "
+                        "JOINT.PARAM[.AXES] (JOINT may be a glob, e.g. 'tank_*.damping'), VALUE one number or "
+                        "one per axis; repeatable (default: as in the URDF)")
     if simulate:
         p.add_argument("--nutation-deg", type=float, default=1.0, help="initial nutation angle, degrees")
         p.add_argument("--duration", type=float, default=None,
@@ -80,4 +81,4 @@ def model_from_args(args):
     """Load MODEL and apply --set."""
     sm = load_base(args)
     overrides = parse_set(args.set)
-    return sm.with_joint_params(overrides) if overrides else sm
+    return sm.set(overrides) if overrides else sm

@@ -6,6 +6,7 @@ import math
 import sys
 
 from ..errors import SloshModelError
+from ..sensitivity import EXACT, sensitivities
 from ..steady import SteadySpin
 from ..timeconst import PRECISION, SIM_DURATION, time_constants
 from .common import UNITS, UsageError, add_model_options, model_from_args
@@ -37,6 +38,9 @@ def register(sub) -> None:
                         "bar on a terminal, a line every few seconds otherwise)")
     t.add_argument("--json", action="store_true",
                    help="one JSON object on stdout (results, the options used and the joints' parameters)")
+    t.add_argument("--sensitivities", action="store_true",
+                   help="also d tau/d p of every slosh joint's stiffness and damping (all axes together) and "
+                        "of rpm, s per unit, from the linearisation (JSON: results[0]['sensitivities'])")
     t.set_defaults(func=run)
 
 
@@ -97,8 +101,12 @@ def run(args) -> int:
     warning = disagreement(res)
     if warning:
         print(warning, file=sys.stderr)
+    sens = sensitivities(sm, args.rpm) if args.sensitivities else None
     if args.json:
-        print(json.dumps(as_json(args, sm, res, deflection, warning), allow_nan=False))
+        out = as_json(args, sm, res, deflection, warning)
+        if sens is not None:
+            out["results"][0]["sensitivities"] = sens.values
+        print(json.dumps(out, allow_nan=False))
         return 0
     for r in res:
         kind = "grows" if r.tau_s > 0 else "decays"
@@ -113,7 +121,17 @@ def run(args) -> int:
         print("  about the deflected relative equilibrium the spin pulls the slosh bodies to: "
               + ", ".join(f"{n} turned {d:.4g} deg" for n, d in deflection.items())
               + f" from neutral; spin axis tilted {tilt:.3g} deg in the core frame")
+    if sens is not None:
+        print_sensitivities(sens)
     return 0
+
+
+def print_sensitivities(sens) -> None:
+    units = {"stiffness": "s per N m/rad", "damping": "s per N m s/rad", "rpm": "s per rpm"}
+    print("  sensitivities d tau / d p (of the linearisation):")
+    for name, value in sens.values.items():
+        how = "" if sens.methods[name] == EXACT else " (central difference)"
+        print(f"    {name:32s} {value: .6g} {units[name.split('.')[-1]]}{how}")
 
 
 def as_json(args, sm, res, deflection: dict, warning: str = "") -> dict:
