@@ -37,14 +37,14 @@ class Parser(argparse.ArgumentParser):
 
 def parse_set(items: list[str] | None) -> dict[str, object]:
     """``--set NAME=VALUE`` items in the parameter language (:mod:`slosh_pin.params`), e.g.
-    ``tank_*.damping=10`` or ``j.stiffness=1,2,3`` or ``j.damping.xy=4`` -> ``{NAME: value}`` (a float
-    when one number, else the text); a name given twice is an error."""
+    ``tank_*.damping=10`` or ``j.stiffness=1,2,3`` or ``j.damping.xy=4`` -> ``{NAME: "VALUE"}`` (the
+    text; :meth:`SloshModel.set` reads it); a name given twice is an error."""
     out: dict[str, object] = {}
     for item in items or []:
         name, value = parse_assignment(item, "--set")
         if name in out:
             raise UsageError(f"--set {name}: given twice")
-        out[name] = float(value) if NUMBER.fullmatch(value) else value
+        out[name] = value  # as typed: errors quote it so
     return out
 
 

@@ -72,7 +72,8 @@ def validate_values(study: Study, grids: dict[str, np.ndarray]) -> None:
 
 def rows_of(names, points, results, study: Study) -> list[dict]:
     """Tidy rows: the point's values, fixed values, rpm, method, then the results."""
-    fixed = {n: v for n, v in study.fixed.items()}
+    fixed = {n: float(v) if isinstance(v, str) and NUMBER.fullmatch(v.strip()) else v
+             for n, v in study.fixed.items()}  # (--set gives text)
     rows = []
     for values, res in zip(points, results):
         row = {**dict(zip(names, map(float, values))), **fixed}
