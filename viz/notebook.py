@@ -11,7 +11,7 @@ import html
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .. import files
+from .. import budget, files
 from ..errors import SloshModelError
 from ..history import History
 from ..models import load
@@ -58,6 +58,7 @@ def view(sm_or_history: SloshModel | History, rpm: float = 60.0, duration: float
         factor, notes = float(exaggerate), []
     elif isinstance(sm_or_history, SloshModel):
         sm = sm_or_history
+        budget.check_model(len(sm.slosh), sm.source, copies=budget.VIEW_DATA_COPIES)  # as the command
         hist, factor, notes = planned_history(sm, rpm, nutation_deg, duration, float(exaggerate))
     else:
         raise SloshModelError(f"view: expected a SloshModel or a History, got {type(sm_or_history).__name__}")
