@@ -167,40 +167,29 @@ def describe(stage: Stage, hist: History, speed: float, strobe: bool, playback_s
     return title, legend
 
 
-def show(vis, stage: Stage, hist: History, speed: float | None = None, strobe: bool = False,
-         fps: float = FPS, times: np.ndarray | None = None, loop: bool = True) -> Shown:
-    """Load the stack and overlays into ``vis`` and set the animation; returns what was sent.
-
-    speed: simulated seconds per playback second (None: the run plays in about 30 s, at least x1).
-    times: simulated times of the frames (default :func:`slosh_pin.viz.scene.frame_times`).
-    """
-    # (meshcat, and Pinocchio's visualizer that imports it: only where the scene is drawn)
-    import meshcat.animation as ma
-    import meshcat.geometry as mg
-    from pinocchio.visualize import MeshcatVisualizer
-    from pinocchio.visualize.meshcat_visualizer import applyScalingOnHomegeneousTransform
-
-    t0, t1 = float(hist.t[0]), float(hist.t[-1])
-    if speed is None:
-        speed = max(1.0, (t1 - t0) / 30.0)
-    times = frame_times(hist, speed, strobe, fps) if times is None else np.asarray(times, float)
-    frames: list[Frame] = stage.frames(hist, times)
-    playback = (times[-1] - t0) / speed
-
+def _load_stack(vis, stage: Stage) -> tuple[dict, dict]:
+    """Pinocchio's visuals of the stack into ``vis``; (viewer path, mesh scale) by geometry name."""
+    from pinocchio.visualize import MeshcatVisualizer  # (imports meshcat: only where the scene is drawn)
     pviz = MeshcatVisualizer(stage.model, None, stage.geom, data=stage.data, visual_data=stage.gdata)
     pviz.initViewer(viewer=vis)
     pviz.loadViewerModel(rootNodeName=STACK)
     paths = {o.name: pviz.getViewerNodeName(o, _visual()) for o in stage.geom.geometryObjects}
     scales = {o.name: o.meshScale for o in stage.geom.geometryObjects}
+    return paths, scales
 
-    vis["/Axes"].set_property("visible", False)  # free space: no floor, no world axes (meshcat's
-    vis["/Grid"].set_property("visible", False)  # controls can turn them back on)
+
+def _add_overlays(vis, stage: Stage) -> None:
+    """Free space (no floor, no world axes: meshcat's controls can turn them back on) and the arrows."""
+    vis["/Axes"].set_property("visible", False)
+    vis["/Grid"].set_property("visible", False)
     radius = 0.012 * stage.length
     _arrow(vis, MOMENTUM, 1.12 * stage.length, radius, MOMENTUM_COLOR)
     _arrow(vis, SPIN_AXIS, stage.length, 0.8 * radius, SPIN_AXIS_COLOR)
 
-    tips = stage.trace(hist)
-    tail = trace_tail(tips, hist, frames[0].momentum, frames[0].com)
+
+def _add_trace(vis, tips: np.ndarray, hist: History) -> list[tuple[str, float]]:
+    """The spin-axis tip's trace as at most TRACE_CHUNKS lines; (path, simulated end time) of each."""
+    import meshcat.geometry as mg  # (meshcat, imported only where the scene is drawn)
     nchunks = int(min(TRACE_CHUNKS, max(1, len(tips) - 1)))
     edges = np.unique(np.linspace(0, len(tips) - 1, nchunks + 1).round().astype(int))
     chunk_paths = []
@@ -211,15 +200,23 @@ def show(vis, stage: Stage, hist: History, speed: float | None = None, strobe: b
         vis[p].set_object(mg.Line(mg.PointsGeometry(pts), mg.LineBasicMaterial(color=TRACE_COLOR)))
         vis[p].set_property("visible", bool(b == 0))
         chunk_paths.append((p, float(hist.t[b])))
+    return chunk_paths
+
+
+def _poser(paths: dict, scales: dict):
+    """put(target, frame): every visual and both arrows at the frame's placements."""
+    from pinocchio.visualize.meshcat_visualizer import applyScalingOnHomegeneousTransform  # (meshcat)
 
     def put(target, fr: Frame):
         for name, path in paths.items():
             target[path].set_transform(applyScalingOnHomegeneousTransform(fr.placements[name], scales[name]))
         target[MOMENTUM].set_transform(arrow_pose(fr.com, fr.momentum))
         target[SPIN_AXIS].set_transform(arrow_pose(fr.com, fr.spin_axis))
+    return put
 
-    put(vis, frames[0])  # the still scene, before (or without) the animation
-    anim = ma.Animation(default_framerate=fps)
+
+def _animate_frames(anim, vis, frames: list[Frame], put, t0: float, speed: float, fps: float,
+                    strobe: bool) -> None:
     for k, fr in enumerate(frames):
         with anim.at_frame(vis, (fr.t - t0) / speed * fps) as f:
             put(f, fr)
@@ -229,8 +226,12 @@ def show(vis, stage: Stage, hist: History, speed: float | None = None, strobe: b
             nxt = (frames[k + 1].t - t0) / speed * fps
             with anim.at_frame(vis, nxt - 0.02 * (nxt - (fr.t - t0) / speed * fps)) as f:
                 put(f, fr)
-    # a piece of the trace appears when the tip has drawn it and goes once the tip has turned
-    # TRACE_CONES more times around H: the current cone stays readable however long the run
+
+
+def _animate_trace(anim, vis, chunk_paths, t0: float, t1: float, tail: float, speed: float,
+                   fps: float) -> None:
+    """A piece of the trace appears when the tip has drawn it and goes once the tip has turned
+    TRACE_CONES more times around H: the current cone stays readable however long the run."""
     with anim.at_frame(vis, 0) as f:
         for p, tb in chunk_paths:
             f[p].set_property("visible", "boolean", bool(tb <= t0))
@@ -241,6 +242,35 @@ def show(vis, stage: Stage, hist: History, speed: float | None = None, strobe: b
         if tb + tail <= t1:
             with anim.at_frame(vis, (tb + tail - t0) / speed * fps) as f:
                 f[p].set_property("visible", "boolean", False)
+
+
+def show(vis, stage: Stage, hist: History, speed: float | None = None, strobe: bool = False,
+         fps: float = FPS, times: np.ndarray | None = None, loop: bool = True) -> Shown:
+    """Load the stack and overlays into ``vis`` and set the animation; returns what was sent.
+
+    speed: simulated seconds per playback second (None: the run plays in about 30 s, at least x1).
+    times: simulated times of the frames (default :func:`slosh_pin.viz.scene.frame_times`).
+    """
+    import meshcat.animation as ma  # (meshcat, imported only where the scene is drawn)
+
+    t0, t1 = float(hist.t[0]), float(hist.t[-1])
+    if speed is None:
+        speed = max(1.0, (t1 - t0) / 30.0)
+    times = frame_times(hist, speed, strobe, fps) if times is None else np.asarray(times, float)
+    frames: list[Frame] = stage.frames(hist, times)
+    playback = (times[-1] - t0) / speed
+
+    paths, scales = _load_stack(vis, stage)
+    _add_overlays(vis, stage)
+    tips = stage.trace(hist)
+    tail = trace_tail(tips, hist, frames[0].momentum, frames[0].com)
+    chunk_paths = _add_trace(vis, tips, hist)
+
+    put = _poser(paths, scales)
+    put(vis, frames[0])  # the still scene, before (or without) the animation
+    anim = ma.Animation(default_framerate=fps)
+    _animate_frames(anim, vis, frames, put, t0, speed, fps, strobe)
+    _animate_trace(anim, vis, chunk_paths, t0, t1, tail, speed, fps)
     target, distance = framing(stage, frames)
     _camera(vis, target, distance)
     vis.set_animation(anim, play=True, repetitions=math.inf if loop else 1)

@@ -104,6 +104,107 @@ def _cylinder_between(name, joint, frame, a, b, radius, rgba) -> pin.GeometryObj
     return _geometry_object(name, joint, frame, placement, coal.Cylinder(radius, length), rgba)
 
 
+def _urdf_visuals(sm: SloshModel, mesh_dirs) -> pin.GeometryModel:
+    """The URDF's own ``<visual>`` geometry (Pinocchio's loader), meshes checked."""
+    try:
+        geom = pin.buildGeomFromUrdf(sm.model, str(sm.source), pin.GeometryType.VISUAL,
+                                     package_dirs=[str(_parent_dir(sm.source))])
+    except (RuntimeError, ValueError) as e:
+        raise SloshModelError(f"{sm.source}: cannot load the <visual> geometry ({e})") from None
+    check_geometry(geom, sm.source, mesh_dirs)
+    return geom
+
+
+def _default_core(sm: SloshModel, link: str, jid: int, fid: int) -> pin.GeometryObject:
+    """The uniform cylinder of the core's mass and principal moments."""
+    import coal  # (Pinocchio's collision library, optional: only the viewer's shapes need it)
+    body = sm.model.inertias[1]
+    m = body.mass
+    moments, axes, k = _principal(body.inertia)
+    i_ax = moments[k]
+    i_tr = float(np.delete(moments, k).mean())
+    r = math.sqrt(2.0 * i_ax / m)
+    h = math.sqrt(max(12.0 * i_tr / m - 3.0 * r * r, (0.1 * r) ** 2))
+    placement = pin.SE3(_align_z(axes[:, k]), body.lever)
+    return _geometry_object(f"{link}_default", jid, fid, placement, coal.Cylinder(r, h), CORE_RGBA)
+
+
+def _default_slosh(sm: SloshModel, link: str, sj, fid: int) -> list[pin.GeometryObject]:
+    """A slug as its sphere; a pendulum as a bob at its CM inside a translucent tank on the pivot."""
+    import coal  # (Pinocchio's collision library, optional: only the viewer's shapes need it)
+    model, jid = sm.model, sj.joint_id
+    body = model.inertias[jid]
+    if sj.kind == "slug":
+        r = math.sqrt(2.5 * float(np.trace(body.inertia)) / 3.0 / body.mass)
+        return [_geometry_object(f"{link}_default", jid, fid, pin.SE3.Identity(), coal.Sphere(r), SLOSH_RGBA)]
+    arm = float(np.linalg.norm(body.lever))
+    r_bob = max(0.25 * arm, 1e-3)
+    bob = _geometry_object(f"{link}_default", jid, fid, pin.SE3(np.eye(3), body.lever), coal.Sphere(r_bob),
+                           SLOSH_RGBA)
+    parent = model.parents[jid]
+    tank = _geometry_object(f"{link}_tank_default", parent, _body_frame(sm, parent), model.jointPlacements[jid],
+                            coal.Sphere(max(1.3 * arm, 2 * r_bob)), TANK_RGBA)
+    return [bob, tank]
+
+
+def _default_fixed_part(sm: SloshModel, link: str, frame, fid: int) -> list[pin.GeometryObject]:
+    """A fixed part merged into its parent body: a sphere of its own inertia, if it has any."""
+    import coal  # (Pinocchio's collision library, optional: only the viewer's shapes need it)
+    inertia = _link_inertia(sm, link)
+    if inertia is None:
+        return []
+    m, com, i = inertia
+    mean = float(np.trace(i)) / 3.0
+    r = math.sqrt(2.5 * mean / m) if mean > 0 else 0.05
+    return [_geometry_object(f"{link}_default", frame.parentJoint, fid,
+                             frame.placement * pin.SE3(np.eye(3), com), coal.Sphere(r), TANK_RGBA)]
+
+
+def _add_defaults(sm: SloshModel, geom: pin.GeometryModel) -> None:
+    """Default visuals for the links the URDF gives none."""
+    model = sm.model
+    have = {model.frames[o.parentFrame].name for o in geom.geometryObjects}
+    slosh_by_joint = {j.joint_id: j for j in sm.slosh}
+    for link in sm.link_names:
+        if link in have:
+            continue
+        fid = model.getFrameId(link)
+        frame = model.frames[fid]
+        jid = frame.parentJoint
+        if jid == 1 and frame.placement.isIdentity():  # the core (root link)
+            objs = [_default_core(sm, link, jid, fid)]
+        elif jid in slosh_by_joint and frame.placement.isIdentity():
+            objs = _default_slosh(sm, link, slosh_by_joint[jid], fid)
+        else:
+            objs = _default_fixed_part(sm, link, frame, fid)
+        for obj in objs:
+            geom.addGeometryObject(obj)
+
+
+def _add_arms(sm: SloshModel, geom: pin.GeometryModel) -> None:
+    """Pendulum arms: pivot to CM, body-fixed in the pendulum."""
+    for sj in sm.slosh:
+        lever = sm.model.inertias[sj.joint_id].lever
+        if sj.kind == "pendulum" and np.linalg.norm(lever) > 1e-9:
+            fid = _body_frame(sm, sj.joint_id)
+            geom.addGeometryObject(_cylinder_between(f"{sj.name}_arm", sj.joint_id, fid, np.zeros(3),
+                                                     lever, 0.08 * np.linalg.norm(lever), ARM_RGBA))
+
+
+def _add_spin_marker(sm: SloshModel, geom: pin.GeometryModel) -> None:
+    """A body-fixed radial boom on top of the core, so that the spin shows."""
+    model = sm.model
+    radius, _, top = stack_extent(sm, geom)
+    fid = model.getFrameId(sm.link_names[0])
+    axes = _root_axes(sm)
+    spin, trans = axes[:, 0], axes[:, 1]
+    centre = model.inertias[1].lever
+    z_top = top * spin + (centre - (centre @ spin) * spin)
+    a = z_top + 0.3 * radius * trans
+    b = z_top + 1.35 * radius * trans
+    geom.addGeometryObject(_cylinder_between("spin_marker", 1, fid, a, b, 0.04 * radius, MARKER_RGBA))
+
+
 def visual_model(sm: SloshModel, mesh_dirs=()) -> pin.GeometryModel:
     """The URDF's ``<visual>`` geometry (Pinocchio's loader), defaults for links without any, plus
     display aids: each pendulum's arm (pivot to CM) and a body-fixed radial marker on the core (the
@@ -117,76 +218,11 @@ def visual_model(sm: SloshModel, mesh_dirs=()) -> pin.GeometryModel:
     Mesh files and their textures come only from the URDF's folder tree or ``mesh_dirs``
     (:func:`slosh_pin.viz.meshes.check_geometry`).
     """
-    import coal  # (Pinocchio's collision library, optional: only the viewer's shapes need it)
-    model = sm.model
-    try:
-        geom = pin.buildGeomFromUrdf(model, str(sm.source), pin.GeometryType.VISUAL,
-                                     package_dirs=[str(_parent_dir(sm.source))])
-    except (RuntimeError, ValueError) as e:
-        raise SloshModelError(f"{sm.source}: cannot load the <visual> geometry ({e})") from None
-    check_geometry(geom, sm.source, mesh_dirs)
-    have = {model.frames[o.parentFrame].name for o in geom.geometryObjects}
-    slosh_by_joint = {j.joint_id: j for j in sm.slosh}
-    for link in sm.link_names:
-        if link in have:
-            continue
-        fid = model.getFrameId(link)
-        frame = model.frames[fid]
-        jid = frame.parentJoint
-        if jid == 1 and frame.placement.isIdentity():  # the core (root link)
-            body = model.inertias[1]
-            m = body.mass
-            moments, axes, k = _principal(body.inertia)
-            i_ax = moments[k]
-            i_tr = float(np.delete(moments, k).mean())
-            r = math.sqrt(2.0 * i_ax / m)
-            h = math.sqrt(max(12.0 * i_tr / m - 3.0 * r * r, (0.1 * r) ** 2))
-            placement = pin.SE3(_align_z(axes[:, k]), body.lever)
-            geom.addGeometryObject(_geometry_object(f"{link}_default", jid, fid, placement,
-                                                    coal.Cylinder(r, h), CORE_RGBA))
-        elif jid in slosh_by_joint and frame.placement.isIdentity():
-            sj = slosh_by_joint[jid]
-            body = model.inertias[jid]
-            if sj.kind == "slug":
-                r = math.sqrt(2.5 * float(np.trace(body.inertia)) / 3.0 / body.mass)
-                geom.addGeometryObject(_geometry_object(f"{link}_default", jid, fid, pin.SE3.Identity(),
-                                                        coal.Sphere(r), SLOSH_RGBA))
-            else:
-                arm = float(np.linalg.norm(body.lever))
-                r_bob = max(0.25 * arm, 1e-3)
-                geom.addGeometryObject(_geometry_object(
-                    f"{link}_default", jid, fid, pin.SE3(np.eye(3), body.lever), coal.Sphere(r_bob),
-                    SLOSH_RGBA))
-                parent = model.parents[jid]
-                tank = model.jointPlacements[jid]
-                geom.addGeometryObject(_geometry_object(
-                    f"{link}_tank_default", parent, _body_frame(sm, parent), tank,
-                    coal.Sphere(max(1.3 * arm, 2 * r_bob)), TANK_RGBA))
-        else:  # a fixed part merged into its parent body: a sphere of its own inertia, if any
-            inertia = _link_inertia(sm, link)
-            if inertia is None:
-                continue
-            m, com, i = inertia
-            mean = float(np.trace(i)) / 3.0
-            r = math.sqrt(2.5 * mean / m) if mean > 0 else 0.05
-            geom.addGeometryObject(_geometry_object(
-                f"{link}_default", jid, fid, frame.placement * pin.SE3(np.eye(3), com),
-                coal.Sphere(r), TANK_RGBA))
-    for sj in sm.slosh:  # pendulum arms: pivot to CM, body-fixed in the pendulum
-        lever = model.inertias[sj.joint_id].lever
-        if sj.kind == "pendulum" and np.linalg.norm(lever) > 1e-9:
-            fid = _body_frame(sm, sj.joint_id)
-            geom.addGeometryObject(_cylinder_between(f"{sj.name}_arm", sj.joint_id, fid, np.zeros(3),
-                                                     lever, 0.08 * np.linalg.norm(lever), ARM_RGBA))
-    radius, _, top = stack_extent(sm, geom)
-    fid = model.getFrameId(sm.link_names[0])
-    axes = _root_axes(sm)
-    spin, trans = axes[:, 0], axes[:, 1]
-    centre = model.inertias[1].lever
-    z_top = top * spin + (centre - (centre @ spin) * spin)
-    a = z_top + 0.3 * radius * trans
-    b = z_top + 1.35 * radius * trans
-    geom.addGeometryObject(_cylinder_between("spin_marker", 1, fid, a, b, 0.04 * radius, MARKER_RGBA))
+    import coal  # noqa: F401 - (Pinocchio's collision library, optional: fail before loading anything)
+    geom = _urdf_visuals(sm, mesh_dirs)
+    _add_defaults(sm, geom)
+    _add_arms(sm, geom)
+    _add_spin_marker(sm, geom)
     return geom
 
 
