@@ -15,6 +15,24 @@ class SloshModelError(ValueError):
     """Bad model or bad input: the message names the file, the element and the offending value."""
 
 
+INTEGER = re.compile(r"[+-]?[0-9]+")
+
+
+def number(text: str) -> float:
+    """A command-line number in the NUMBER syntax (argparse ``type=``): the same syntax as the URDF's,
+    so ``--rpm 1_45`` or Arabic digits are refused as they are in a file (float() would take them)."""
+    if not NUMBER.fullmatch(text):
+        raise ValueError(text)
+    return float(text)
+
+
+def integer(text: str) -> int:
+    """A command-line integer, ASCII digits with an optional sign (argparse ``type=``)."""
+    if not INTEGER.fullmatch(text):
+        raise ValueError(text)
+    return int(text)
+
+
 def finite_numbers(raw, n: int, label: str) -> np.ndarray:
     """``raw`` (numbers, strings of numbers, or one text of numbers separated by spaces) as ``n``
     finite floats, else a SloshModelError "``label``: not a number / expected n numbers, got m / not

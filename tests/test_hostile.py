@@ -291,6 +291,13 @@ def test_numbers_pinocchio_rejects_are_refused(tmp_path, text):
     assert _pinocchio_mass(p) != 145.0  # Pinocchio's parser drops it (logs an error, mass 0)
 
 
+@pytest.mark.parametrize("option, text", [("--rpm", "1_45"), ("--rpm", "\u0661\u0664\u0665"),
+                                          ("--rpm", "\uff16\uff10"), ("--nutation-deg", "1_0")])
+def test_command_line_numbers_use_the_same_syntax(option, text):
+    """float() takes '1_45' and other scripts' digits; the command line reads only the URDF's syntax."""
+    one_line_error(cli("timeconst", "triana_slug", "--method", "simulate", option, text), option, text)
+
+
 def test_slosh_parameters_use_the_same_syntax(tmp_path):
     p = tmp_path / "m.urdf"
     p.write_text(stack(1).replace('damping="1"', 'damping="1_0"'))

@@ -14,7 +14,7 @@ import webbrowser
 from pathlib import Path
 
 from .. import budget, files
-from ..errors import SloshModelError
+from ..errors import SloshModelError, number
 from ..history import History
 from ..simulate import default_step, simulate_spin
 from ..steady import SteadySpin
@@ -54,11 +54,11 @@ def add_arguments(p) -> None:
     a.add_argument("--history", metavar="FILE",
                    help="replay a history saved by History.save (.npz) instead of simulating "
                         "(--rpm, --set, --nutation-deg are then not used; --duration trims)")
-    a.add_argument("--speed", type=float, default=None,
+    a.add_argument("--speed", type=number, default=None,
                    help="simulated seconds per second of playback (default: the run plays in ~30 s)")
     a.add_argument("--strobe", action="store_true",
                    help="one frame per spin period: the spin looks frozen and the cone is readable")
-    a.add_argument("--exaggerate", type=float, default=1.0, metavar="N",
+    a.add_argument("--exaggerate", type=number, default=1.0, metavar="N",
                    help="magnify the nutation angle and pendulum swing N times on screen (labelled); "
                         f"checked before simulating: the displayed cone stays under {MAX_DISPLAY_NUTATION_DEG:g} deg")
 

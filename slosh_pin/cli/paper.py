@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import sys
 
+from ..errors import integer
 from .common import UNITS
 
 
@@ -11,7 +12,7 @@ def register(sub) -> None:
                         description="Tables 1-2 and Figs. 3-6 of the paper plus tau vs spin rate: PNGs, "
                         "CSVs and report.md (paper | slosh_pin | difference). " + UNITS)
     pp.add_argument("--out", default="out/paper", help="output folder (default out/paper)")
-    pp.add_argument("--workers", type=int, default=None, help="local processes for sweeps (default: all cores)")
+    pp.add_argument("--workers", type=integer, default=None, help="local processes for sweeps (default: all cores)")
     pp.set_defaults(func=run)
 
 

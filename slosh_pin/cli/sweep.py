@@ -9,6 +9,7 @@ import sys
 from contextlib import contextmanager
 
 from .. import files
+from ..errors import integer, number
 from ..params import SYNTAX, parse_assignment
 from ..studies import minimum, percentiles, sample, sweep
 from ..studies.executors import MAX_POINTS
@@ -32,18 +33,18 @@ def register(sub) -> None:
                    help="a name and its values (grid) or distribution (--samples); repeatable")
     w.add_argument("--values", action="append", default=None, metavar="SPEC",
                    help="values for a --vary given without =SPEC, in order")
-    w.add_argument("--samples", type=int, default=None, metavar="N", help="Monte Carlo: N quasi-random points")
+    w.add_argument("--samples", type=integer, default=None, metavar="N", help="Monte Carlo: N quasi-random points")
     w.add_argument("--sampler", choices=("sobol", "lhs"), default="sobol", help="quasi-random sequence")
-    w.add_argument("--seed", type=int, default=0, help="seed of the sample (same seed, same points)")
+    w.add_argument("--seed", type=integer, default=0, help="seed of the sample (same seed, same points)")
     w.add_argument("--method", choices=("linear", "simulate"), default="linear",
                    help="linearisation about steady spin (fast path) or a simulation and fit per point")
-    w.add_argument("--workers", type=int, default=None, help="local processes (default: all cores; never more)")
+    w.add_argument("--workers", type=integer, default=None, help="local processes (default: all cores; never more)")
     w.add_argument("--dask", metavar="ADDRESS", default=None,
                    help="a Dask scheduler YOU TRUST (Dask's protocol is pickle: a scheduler can run code "
                         "here), e.g. tcp://HOST:8786 (pip install 'slosh_pin[distributed]')")
-    w.add_argument("--point-timeout", type=float, default=None, metavar="S",
+    w.add_argument("--point-timeout", type=number, default=None, metavar="S",
                    help="mark a point still running after S seconds as timed out and go on")
-    w.add_argument("--max-points", type=int, default=MAX_POINTS, help=f"refuse more points (default {MAX_POINTS:,})")
+    w.add_argument("--max-points", type=integer, default=MAX_POINTS, help=f"refuse more points (default {MAX_POINTS:,})")
     w.add_argument("--out", default="out/sweep", help="output folder (default out/sweep)")
     w.set_defaults(func=run)
 

@@ -5,7 +5,7 @@ import json
 import math
 import sys
 
-from ..errors import SloshModelError
+from ..errors import SloshModelError, number
 from ..sensitivity import EXACT, sensitivities
 from ..steady import SteadySpin
 from ..timeconst import PRECISION, SIM_DURATION, time_constants
@@ -27,10 +27,10 @@ def register(sub) -> None:
                                           "simulate or both")
     t.add_argument("--method", choices=("linear", "simulate", "both"), default="linear",
                    help="linearisation about steady spin, a simulation with an exponential fit, or both")
-    t.add_argument("--precision", type=float, default=None,
+    t.add_argument("--precision", type=number, default=None,
                    help=f"simulate: stop once the standard error of 1/tau is this fraction of it (default: "
                         f"{PRECISION:g}; not with --duration)")
-    t.add_argument("--rtol", type=float, default=None,
+    t.add_argument("--rtol", type=number, default=None,
                    help="simulate: relative tolerance of the error-controlled step (default: the "
                         "integrator's own, see docs/performance.md)")
     t.add_argument("--quiet", action="store_true",

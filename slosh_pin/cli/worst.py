@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import json
 
+from ..errors import integer
 from ..params import SYNTAX, parse_assignment
 from ..studies import worst_case
 from ..timeconst import SIM_DURATION
@@ -21,7 +22,7 @@ def register(sub) -> None:
                    help="a searched range; repeatable")
     w.add_argument("--method", choices=("linear", "simulate"), default="linear",
                    help="linearisation about steady spin, or a simulation and fit per evaluation")
-    w.add_argument("--seed", type=int, default=0, help="seed of the quasi-random start")
+    w.add_argument("--seed", type=integer, default=0, help="seed of the quasi-random start")
     w.add_argument("--json", action="store_true", help="one JSON object on stdout")
     w.set_defaults(func=run)
 
