@@ -20,7 +20,7 @@ from ..models import load
 from ..simulate import simulate
 from ..slug2body import simulate_slug_2body
 from ..spin import stack_axes
-from ..sweep import minimum, sweep
+from ..studies.sweep import minimum, sweep
 from ..tank import fill_fraction, slug_inertia
 from ..timeconst import time_constant
 from ..units import rpm_to_rad_s

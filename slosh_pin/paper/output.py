@@ -6,12 +6,11 @@ A folder holding files the paper job did not write is refused before any work.
 """
 from __future__ import annotations
 
-import csv
-import io
 from pathlib import Path
 
 from .. import files
 from ..errors import SloshModelError
+from ..studies.output import csv_text
 from . import figures
 from .compute import NOMINAL, SLUG_RATE, SMALL_SPIN, SWIRL_LOCKED, compute
 from .html import to_html
@@ -22,17 +21,6 @@ CSVS = ("table1.csv", "table2.csv", "fig4_pendulum_history.csv", "fig4_slug_hist
         "fig5_damping_simulate.csv", "fig6_3dof.csv", "fig6_swirl.csv", "fig6_pendulum.csv", "sensitivity.csv",
         "spin_rate_pendulum.csv", "spin_rate_slug.csv")
 OUTPUTS = ("report.md", "report.html", *CSVS, *figures.FIGURES)
-
-
-def csv_text(rows: list[dict]) -> str:
-    """Tidy CSV: one row per record, every key a column (floats in full precision)."""
-    keys = list(dict.fromkeys(k for r in rows for k in r))
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=keys, lineterminator="\n")
-    w.writeheader()
-    for r in rows:
-        w.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in r.items()})
-    return buf.getvalue()
 
 
 def _history_rows(h) -> list[dict]:
