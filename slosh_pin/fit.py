@@ -75,33 +75,6 @@ SETTLED_BLOCKS = 40
 SETTLED_RTOL = 0.05
 
 
-def _line(t: np.ndarray, y: np.ndarray) -> tuple[float, float, np.ndarray, float]:
-    """Least-squares y = a + b (t - mean t): (b, a at t = 0, residuals, sum (t - mean t)^2)."""
-    tm = t.mean()
-    dt = t - tm
-    sxx = float(dt @ dt)
-    b = float(dt @ (y - y.mean())) / sxx
-    a = float(y.mean()) - b * tm
-    return b, a, y - (a + b * t), sxx
-
-
-def block_error(t: np.ndarray, y: np.ndarray, blocks: int = BLOCKS) -> tuple[float, int]:
-    """(standard error of the slope of y vs t from ``blocks`` block means, blocks used); inf when there
-    are too few samples for blocks of MIN_BLOCK_SAMPLES."""
-    nb = min(blocks, len(t) // MIN_BLOCK_SAMPLES)
-    if nb < 6:
-        return math.inf, nb
-    edges = np.linspace(t[0], t[-1], nb + 1)
-    idx = np.clip(np.searchsorted(edges, t, side="right") - 1, 0, nb - 1)
-    count = np.bincount(idx, minlength=nb)
-    if np.any(count == 0):
-        return math.inf, nb
-    tb = np.bincount(idx, t, nb) / count
-    yb = np.bincount(idx, y, nb) / count
-    _, _, r, sxx = _line(tb, yb)
-    return math.sqrt(float(r @ r) / (nb - 2) / sxx), nb
-
-
 def settled_time(t: np.ndarray, nutation: np.ndarray, slosh_rates: np.ndarray) -> float:
     """When the start-up transient has died out (s): the first time from which the rms slosh-joint rate
     over the nutation angle stays within SETTLED_RTOL of its value over the last quarter of the run

@@ -48,6 +48,7 @@ class TimeConstant:
     detail: object = None
     tau_err_s: float = math.nan
     ripple: float = 0.0
+    warning: str = ""
 
     def disagrees_with(self, other: "TimeConstant", k: float = 2.0) -> bool:
         """True when the two time constants differ by more than k times their combined standard error."""
@@ -116,8 +117,21 @@ def time_constant_at(spin: SteadySpin, method: str = "linear", nutation_deg: flo
     hist = simulate_spin(spin, nutation_deg=1.0 if nutation_deg is None else nutation_deg,
                          duration=SIM_DURATION if duration is None else duration, stop=stop, **sim_options)
     fit = fit_history(hist)
+    short = precision_shortfall(fit, hist, precision or PRECISION) if stop is not None else ""
     return TimeConstant("simulate", spin.rpm, fit.tau_s, nutation_frequency(hist), (fit, hist),
-                        fit.tau_err_s, fit.ripple)
+                        fit.tau_err_s, fit.ripple, short)
+
+
+def precision_shortfall(fit, hist: History, precision: float) -> str:
+    """"" when the fit's relative standard error is within ``precision``; else what the run reached and
+    why it stopped (the duration limit, or the nutation's growth), so a number never hides its trust."""
+    rel = abs(fit.tau_err_s / fit.tau_s) if fit.tau_s and math.isfinite(fit.tau_s) else math.inf
+    if rel <= precision:
+        return ""
+    change = hist.nutation[-1] / hist.nutation[0] if hist.nutation[0] > 0 else math.nan
+    return (f"the fit reached +/- {100 * rel:.2g}% of tau, not the requested {100 * precision:.2g}%, in "
+            f"{hist.t[-1]:.4g} s of simulation (nutation changed {change:.3g}x): pass a longer duration "
+            "for a tighter answer")
 
 
 def time_constants(sm: SloshModel, rpm: float = 60.0, method: str = "both", **options) -> list[TimeConstant]:

@@ -3,7 +3,8 @@ from __future__ import annotations
 
 import argparse
 
-from ..errors import NUMBER, SloshModelError, integer, number
+from ..errors import NUMBER, SloshModelError
+from ..errors import number as number_arg
 from ..models import load, names
 from ..params import parse_assignment
 
@@ -61,14 +62,14 @@ def add_model_options(p: argparse.ArgumentParser, simulate: bool = True,
     an omitted --duration means, for the help)."""
     p.add_argument("model", metavar="MODEL",
                    help=f"URDF file, or a bundled model: {', '.join(names())}")
-    p.add_argument("--rpm", type=number, default=60.0, help="spin rate, rpm")
+    p.add_argument("--rpm", type=number_arg, default=60.0, help="spin rate, rpm")
     p.add_argument("--set", action="append", metavar="NAME=VALUE",
                    help="override a slosh joint's stiffness (N m/rad) or damping (N m s/rad): NAME is "
                         "JOINT.PARAM[.AXES] (JOINT may be a glob, e.g. 'tank_*.damping'), VALUE one number or "
                         "one per axis; repeatable (default: as in the URDF)")
     if simulate:
-        p.add_argument("--nutation-deg", type=number, default=1.0, help="initial nutation angle, degrees")
-        p.add_argument("--duration", type=number, default=None,
+        p.add_argument("--nutation-deg", type=number_arg, default=1.0, help="initial nutation angle, degrees")
+        p.add_argument("--duration", type=number_arg, default=None,
                        help=f"simulated time, s (default: {duration_default or 'see the command'})")
 
 

@@ -98,7 +98,8 @@ def run(args) -> int:
     deflection = ({j.name: shown_deg(d) for j, d in zip(sm.slosh, eq.deflection_deg)}
                   if eq.deflected else {})
     tilt = shown_deg(math.degrees(math.acos(min(1.0, abs(eq.axes.spin[2])))))
-    warning = disagreement(res)
+    warning = "; ".join(filter(None, [disagreement(res)] + [f"warning: {r.method}: {r.warning}"
+                                                            for r in res if r.warning]))
     if warning:
         print(warning, file=sys.stderr)
     sens = sensitivities(sm, args.rpm) if args.sensitivities else None
