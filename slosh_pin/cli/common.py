@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import argparse
 
-from ..errors import NUMBER, SloshModelError
+from ..errors import SloshModelError
 from ..errors import number as number_arg
 from ..models import load, names
 from ..params import parse_assignment
@@ -47,13 +47,6 @@ def parse_set(items: list[str] | None) -> dict[str, object]:
             raise UsageError(f"--set {name}: given twice")
         out[name] = value  # as typed: errors quote it so
     return out
-
-
-def number(text: str, where: str) -> float:
-    """``text`` in the one number syntax (:data:`slosh_pin.errors.NUMBER`) as a float."""
-    if not NUMBER.fullmatch(text.strip()):
-        raise UsageError(f"{where}: {text!r} is not a number")
-    return float(text)
 
 
 def add_model_options(p: argparse.ArgumentParser, simulate: bool = True,
