@@ -104,9 +104,13 @@ def pivot_torque(pv: Pivots, q: np.ndarray, v: np.ndarray, nv: int, out: np.ndar
     :func:`pivot_torque_reference` (the per-joint ``pin.log3`` / ``pin.Jlog3`` form, also the Euler-angle
     law's) to round-off (tested). out: a zeroed (nv,) array to write the joints' entries into instead
     of allocating one (the integrator's hot loop); the answer is the returned array."""
-    if not pv.fast:
-        return pivot_torque_reference(pv, q, v, nv)
     tau = np.zeros(nv) if out is None else out
+    if not pv.fast:  # a law without the vectorised path: every joint in plain floats, its own law
+        qs, vs = q.tolist(), v.tolist()
+        for (iq, iv, k, c), law in zip(pv.scalars, pv.laws):
+            s0, s1, s2 = law.torque_quat(*qs[iq:iq + 4], *k)
+            tau[iv:iv + 3] = s0 - c[0] * vs[iv], s1 - c[1] * vs[iv + 1], s2 - c[2] * vs[iv + 2]
+        return tau
     if pv.n < VECTORISE_FROM:
         qs, vs = q.tolist(), v.tolist()
         if pv.packed and nv == 6 + 3 * pv.n:

@@ -23,7 +23,7 @@ import math
 import numpy as np
 import pinocchio as pin
 
-from .so3 import euler_rate_matrix, euler_xyz
+from .so3 import euler_rate_matrix, euler_xyz, jr_inv_apply3, quaternion_log3
 
 #: Step (rad) of the central differences of :meth:`SpringLaw.jacobian` away from the neutral pose.
 JACOBIAN_EPS = 1e-7
@@ -57,6 +57,12 @@ class SpringLaw:
             out[:, a] = (self.torque(rot @ pin.exp3(e), k) - self.torque(rot @ pin.exp3(-e), k)) / (2 * JACOBIAN_EPS)
         return out
 
+    def torque_quat(self, x: float, y: float, z: float, w: float, kx: float, ky: float,
+                    kz: float) -> tuple[float, float, float]:
+        """:meth:`torque` from the joint's quaternion (x, y, z, w) in plain floats: the hot loop's form
+        (tests/test_springs.py checks it against :meth:`torque`)."""
+        raise NotImplementedError
+
     def singular(self, rot: np.ndarray, joint: str, k, margin: float, gimbal_margin: float | None = None) -> str:
         """Why joint ``joint`` at ``rot`` is within ``margin`` of this law's singular set, or ""."""
         raise NotImplementedError
@@ -77,6 +83,11 @@ class RotationVector(SpringLaw):
 
     def torque(self, rot: np.ndarray, k: np.ndarray) -> np.ndarray:
         return -pin.Jlog3(rot).T @ (k * pin.log3(rot))
+
+    def torque_quat(self, x, y, z, w, kx, ky, kz):
+        t0, t1, t2 = quaternion_log3(x, y, z, w)
+        s0, s1, s2 = jr_inv_apply3(t0, t1, t2, kx * t0, ky * t1, kz * t2, -0.5)
+        return -s0, -s1, -s2
 
     def singular(self, rot, joint, k, margin, gimbal_margin=None) -> str:
         angle = float(np.linalg.norm(pin.log3(rot)))
@@ -106,6 +117,18 @@ class EulerXYZ(SpringLaw):
     def torque(self, rot: np.ndarray, k: np.ndarray) -> np.ndarray:
         x = euler_xyz(rot)
         return -np.linalg.solve(euler_rate_matrix(x).T, k * x)
+
+    def torque_quat(self, x, y, z, w, kx, ky, kz):
+        # the rotation's entries that fix its Euler angles, from the (normalised) quaternion
+        s = 2.0 / (x * x + y * y + z * z + w * w)
+        r00, r01, r02 = 1.0 - s * (y * y + z * z), s * (x * y - z * w), s * (x * z + y * w)
+        r12, r22 = s * (y * z - x * w), 1.0 - s * (x * x + y * y)
+        a, b, c = math.atan2(-r12, r22), math.asin(max(-1.0, min(1.0, r02))), math.atan2(-r01, r00)
+        g0, g1, g2 = kx * a, ky * b, kz * c
+        # E^T u = g, E = euler_rate_matrix: u2 = g2, then the 2x2 block (determinant cos b)
+        cb, sb, cc, sc = math.cos(b), math.sin(b), math.cos(c), math.sin(c)
+        r0 = g0 - sb * g2
+        return -(cc * r0 + cb * sc * g1) / cb, -(-sc * r0 + cb * cc * g1) / cb, -g2
 
     def singular(self, rot, joint, k, margin, gimbal_margin=None) -> str:
         a, b, c = euler_xyz(rot)

@@ -113,3 +113,18 @@ def test_every_bundled_model_every_law(model, law):
     tau0 = sp.time_constant(sm, 60).tau_s
     for other in others:
         assert sp.time_constant(other, 60).tau_s == pytest.approx(tau0, rel=1e-12)
+
+
+@pytest.mark.parametrize("law", sorted(SPRING_LAWS))
+def test_plain_float_torque_with_damping_matches_reference(law):
+    """The hot loop's plain-float path of every law (torque_quat, with the damper) against the
+    straightforward per-joint form (Euler law: numpy's solve of E^T u = K x)."""
+    sm = _with_law(sp.load("triana_pendulum"), law).with_params(tank_pivot_stiffness=(54.74, 30.0, 7.0),
+                                                                tank_pivot_damping=(4.5, 2.0, 0.7))
+    pv, nv, m = pivots_of(sm), sm.model.nv, sm.model
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        q = pin.integrate(m, pin.neutral(m), np.concatenate([rng.normal(size=6), rng.uniform(-1.2, 1.2, nv - 6)]))
+        v = rng.normal(size=nv)
+        ref = pivot_torque_reference(pv, q, v, nv)
+        assert pivot_torque(pv, q, v, nv) == pytest.approx(ref, rel=1e-12, abs=1e-12 * np.abs(ref).max())
