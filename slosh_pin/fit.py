@@ -1,6 +1,22 @@
 """Nutation time constant from a history: a least-squares line through log(nutation) vs time (the
 paper's method), with an honest standard error and the start-up transient left out.
 
+Two measures of the nutation are fitted. The paper's is the nutation angle (:func:`fit_time_constant`).
+The default for a simulated history is the **energy nutation** (:func:`fit_energy`), whose log follows
+its line far more closely: Q = E - w |H| - (E_s - w |H_s|) (J), the energy of the state less that of
+the steady spin (E_s, |H_s|) at the same angular momentum, to first order in |H| - |H_s|. E - w |H| is
+stationary at the relative equilibrium (the energy-momentum method: Simo, Lewis & Marsden 1991), so Q
+is a quadratic form of the deviation from steady spin; |H| is constant along a run, so dQ/dt = dE/dt =
+-(the dampers' dissipation), exactly. On the nutation mode Q is proportional to theta^2 and grows as
+exp(2 t / tau), like the paper's angle squared; but where the angle of an elliptical coning (products of
+inertia, an off-axis slug, several tanks) ripples by 1-6 % at twice the nutation frequency, Q is
+conserved by the undamped motion and ripples only by O(damping / frequency): 1e-5 to 1e-3 on the
+bundled models and generated stacks, so a few nutation periods fix the slope where the angle needed
+hundreds of seconds. Its error has four parts: the block scatter (below), how far the slope over the
+window's second half differs from the whole window's (a decaying start-up transient biases the earlier
+part more), a bound on a transient too slow for that to see (:func:`transient_error`), and the
+finite-amplitude bias (fitted when the run's amplitude grew enough to tell, else allowed for).
+
 The residual of log(nutation) about its line is not white noise: it is a deterministic ripple at the
 nutation and spin frequencies plus the slosh transients. An ordinary least-squares standard error
 treats its thousands of correlated samples as independent and is too small by orders of magnitude. The
@@ -37,7 +53,8 @@ class Fit:
     and the finite-amplitude bias combined (module doc; inf when the window has too few samples for
     BLOCKS blocks); small_amplitude_tau_s: the fit of d log(theta)/dt = 1/tau + amplitude_rate theta^2
     (the limit the linearisation describes); rms_residual and ripple: rms and peak-to-peak of
-    log(nutation) about the straight line (how well a line fits); blocks: their number."""
+    log(nutation) about the straight line (how well a line fits); blocks: their number; observable:
+    the nutation measure fitted, "angle" (the paper's) or "energy" (:func:`fit_energy`)."""
     tau_s: float
     theta0: float
     t_start: float
@@ -49,6 +66,7 @@ class Fit:
     blocks: int = 0
     amplitude_rate: float = 0.0
     small_amplitude_tau_s: float = math.nan
+    observable: str = "angle"
 
     @property
     def rate_per_s(self) -> float:
@@ -167,17 +185,150 @@ def fit_time_constant(t: np.ndarray, nutation: np.ndarray, t_start: float | None
                math.inf if small == 0 else 1.0 / small)
 
 
-def fit_history(history, t_start: float | None = None, t_end: float | None = None) -> Fit:
-    """:func:`fit_time_constant` of a :class:`~slosh_pin.history.History` (its joint rates time the
-    start-up transient)."""
+#: The energy fit starts this fraction of the way into the run (the start-up transient; what it leaves
+#: is measured by the convergence term).
+ENERGY_SKIP = 1.0 / 3.0
+#: ... and needs this many samples in its window to give a finite error (6 blocks of 4: the fewest
+#: block_error takes)
+ENERGY_MIN_SAMPLES = 24
+#: The stopping rule judges a run from this many samples on (7.5 spins at 8 samples per spin): fewer
+#: nutation periods leave the convergence term too few samples to see a transient by.
+STOP_MIN_SAMPLES = 60
+#: The finite-amplitude term is fitted when theta^2 changed by at least this factor over the window
+#: (with less, its regressor is collinear with t: the bias is then below what the window can resolve).
+AMPLITUDE_LEVER = 1.5
+#: When the window cannot resolve the finite-amplitude bias (theta^2 changed by less than
+#: AMPLITUDE_LEVER), the error allows for it: AMPLITUDE_ALLOWANCE theta^2 of 1/tau (theta in rad, the
+#: window's rms). Measured |d ln(1/tau) / d theta^2| (tests/test_energy_fit.py): 0.7 /rad^2 on the Triana
+#: pendulum, 1-14 /rad^2 on the bundled models and 8 generated stacks, 64 /rad^2 on a generated oblate
+#: stack; 100 covers them all. At the default 0.05 deg that is 8e-5 of 1/tau; at 1 deg, 3 %.
+AMPLITUDE_ALLOWANCE = 100.0
+#: |Q| below this fraction of |E| is rounding, not nutation: the energy fit then declines (angle fit).
+ENERGY_FLOOR = 1e-11
+#: Safety factor of :func:`transient_error` (measured: the bound without it is 0.9-1.0x the actual bias
+#: on oblate stacks whose light slosh damping outlasts the window, tests/test_energy_fit.py).
+TRANSIENT_SAFETY = 2.0
+
+
+def energy_deviation(history) -> np.ndarray | None:
+    """Q(t) (J): the energy of each sample less that of the steady spin at its angular momentum (module
+    doc), or None for a history without the steady reference (started from a given state, or an old
+    file)."""
+    e_s, h_s = getattr(history, "steady_energy", math.nan), getattr(history, "steady_momentum", math.nan)
+    if not (math.isfinite(e_s) and math.isfinite(h_s)):
+        return None
+    hn = np.sqrt(np.einsum("ij,ij->i", history.momentum, history.momentum))
+    return history.energy - history.w * hn - (e_s - history.w * h_s)
+
+
+def _line(t: np.ndarray, y: np.ndarray) -> tuple[float, np.ndarray]:
+    (_, rate), resid = _regress(_design(t, t, False), y)
+    return float(rate), resid
+
+
+def transient_error(t: np.ndarray, y: np.ndarray, t_start: float, t_end: float, rate: float,
+                    intercept: float, slowest_decay: float) -> float:
+    """Bound (1/s) on the slope error a start-up transient still decaying in the window leaves.
+
+    The transient's share of Q at the first sample, eps0 = |Q(t0) / Q_line(t0) - 1| (the fitted line
+    extrapolated back: from the history), decays relative to the nutation at g = 2 (slowest_decay +
+    rate), slowest_decay the slowest damped mode's rate (1/s, the linearisation's
+    :attr:`~slosh_pin.linear.LinearResult.slowest_decay`: like the step and the scheme, it only says
+    how long the run must wait, never what tau is). Its share at the window start,
+    eps = eps0 exp(-g (t_start - t0)), bends log Q by eps / 2, so the window's slope is off by up to
+    TRANSIENT_SAFETY eps min(g / 2, 1 / (t_end - t_start)); inf when g <= 0 (the transient outlives the
+    nutation). The convergence term alone misses a slow transient: within a window much shorter than
+    1 / g it barely decays, and the line stays straight."""
+    if not math.isfinite(slowest_decay):
+        return 0.0
+    g = 2.0 * (slowest_decay + rate)
+    if g <= 0:
+        return math.inf
+    eps0 = abs(math.expm1(2.0 * (y[0] - (intercept + rate * t[0]))))
+    eps = eps0 * math.exp(-g * (t_start - t[0]))
+    return TRANSIENT_SAFETY * eps * min(0.5 * g, 1.0 / max(t_end - t_start, 1e-300))
+
+
+def fit_energy(t: np.ndarray, q_dev: np.ndarray, nutation: np.ndarray, t_start: float | None = None,
+               t_end: float | None = None, energy_scale: float = 1.0,
+               slowest_decay: float = math.inf) -> Fit | None:
+    """Fit log of the energy nutation sqrt(|Q|) (module doc) over [t_start, t_end] s (default: from
+    ENERGY_SKIP of the run). nutation (rad) only scales the reported theta0 and the amplitude term to
+    the nutation angle; slowest_decay (1/s): see :func:`transient_error` (inf: no such term). None when
+    Q cannot serve: it changes sign or falls to rounding (``energy_scale``, J, times ENERGY_FLOOR) in the
+    window (:func:`fit_history` then fits the angle)."""
+    t, q, nut = (np.asarray(a, float) for a in (t, q_dev, nutation))
+    t_end = t[-1] if t_end is None else t_end
+    t_start = t[0] + ENERGY_SKIP * (t_end - t[0]) if t_start is None else t_start
+    sel = (t >= t_start) & (t <= t_end)
+    if sel.sum() < 10:
+        return None
+    qs = q[sel]
+    if not (np.all(qs > 0) or np.all(qs < 0)) or np.min(np.abs(qs)) <= ENERGY_FLOOR * abs(energy_scale):
+        return None
+    ts, ys = t[sel], 0.5 * np.log(np.abs(qs))
+    y_all = 0.5 * np.log(np.maximum(np.abs(q), 1e-300))
+    kappa = float(np.median(np.exp(2 * ys) / np.maximum(nut[sel], 1e-300) ** 2))  # |Q| per rad^2
+    theta = np.exp(ys) / math.sqrt(kappa) if kappa > 0 else np.exp(ys)
+    (intercept, rate), resid = _regress(np.column_stack((np.ones_like(ts), ts)), ys)
+    rate, intercept = float(rate), float(intercept)
+    err_block, nb = block_error(ts, ts, ys, False) if sel.sum() >= ENERGY_MIN_SAMPLES else (math.inf, 0)
+    late = ts >= 0.5 * (ts[0] + ts[-1])
+    conv = abs(rate - _line(ts[late], ys[late])[0]) if late.sum() >= 5 else math.inf
+    parts = [err_block, conv, transient_error(t, y_all, float(t_start), float(t_end), rate, intercept,
+                                              slowest_decay)]
+    small, amp = rate, 0.0
+    lever = (theta[-1] / theta[0]) ** 2
+    if max(lever, 1.0 / lever) >= AMPLITUDE_LEVER:
+        s = amplitude_integral(ts, theta)
+        beta, _ = _regress(_design(ts, s, True), ys)
+        small, amp = float(beta[1]), float(beta[2])
+        parts += [block_error(ts, s, ys, True)[0], rate - small]
+    else:
+        parts.append(AMPLITUDE_ALLOWANCE * float(np.mean(nut[sel] ** 2)) * rate)
+    err = math.sqrt(sum(p * p for p in parts))
+    a0 = float(np.mean(np.log(theta))) - rate * float(ts.mean())
+    return Fit(math.inf if rate == 0 else 1.0 / rate, math.exp(a0), float(t_start), float(t_end),
+               float(np.sqrt(np.mean(resid ** 2))), float(err / rate ** 2) if rate else math.inf, float(err),
+               float(resid.max() - resid.min()), nb, amp, math.inf if small == 0 else 1.0 / small, "energy")
+
+
+def fit_history(history, t_start: float | None = None, t_end: float | None = None,
+                observable: str = "auto", slowest_decay: float = math.inf) -> Fit:
+    """The time constant of a :class:`~slosh_pin.history.History`: the energy fit (:func:`fit_energy`)
+    when the history has its steady reference and Q keeps one sign (``observable="auto"``, the default,
+    or "energy"), else the paper's fit of the nutation angle (:func:`fit_time_constant`, whose start-up
+    transient is timed from the joint rates; ``observable="angle"`` forces it). slowest_decay (1/s):
+    the slowest damped mode's rate, for the energy fit's transient term (:func:`transient_error`;
+    :func:`slosh_pin.timeconst.time_constant` passes the linearisation's)."""
+    if observable not in ("auto", "energy", "angle"):
+        raise SloshModelError(f"observable={observable!r}: choose auto, energy or angle")
+    if observable != "angle":
+        q = energy_deviation(history)
+        fit = None if q is None else fit_energy(history.t, q, history.nutation, t_start, t_end,
+                                                float(np.max(np.abs(history.energy))), slowest_decay)
+        if fit is not None:
+            return fit
+        if observable == "energy":
+            raise SloshModelError(f"{history.source}: no energy fit: the history has no steady-spin "
+                                  "reference, or Q changes sign or vanishes in the window")
     return fit_time_constant(history.t, history.nutation, t_start, t_end, history.joint_rates)
 
 
-def precise_enough(rel_error: float = 1e-3):
+#: The stopping rule's confidence: a run stops when this many standard errors of 1/tau are within the
+#: requested precision (2: the answer is within it at about 95 %, not at one standard error, ~68 %).
+STOP_SIGMAS = 2.0
+
+
+def precise_enough(rel_error: float = 1e-3, slowest_decay: float = math.inf):
     """The stopping rule of a simulate-and-fit run, for ``simulate(stop=...)``: True once the fit of the
-    samples so far has a standard error of 1/tau of at most ``rel_error`` of 1/tau."""
-    def stop(t: np.ndarray, nutation: np.ndarray, slosh_rates: np.ndarray) -> bool:
-        if len(t) < 4 * BLOCKS * MIN_BLOCK_SAMPLES or not np.all(nutation > 0):
+    samples so far (:func:`fit_history`, with ``slowest_decay``) has STOP_SIGMAS standard errors of
+    1/tau within ``rel_error`` of 1/tau."""
+    def stop(history) -> bool:
+        if len(history.t) < STOP_MIN_SAMPLES or not np.all(history.nutation > 0):
             return False
-        return fit_time_constant(t, nutation, slosh_rates=slosh_rates).relative_error <= rel_error
+        try:
+            return STOP_SIGMAS * fit_history(history, slowest_decay=slowest_decay).relative_error <= rel_error
+        except SloshModelError:  # too few usable samples yet
+            return False
     return stop

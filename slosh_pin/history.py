@@ -1,6 +1,7 @@
 """The result of a simulation: a plain dataclass of arrays, saved and loaded as ``.npz``."""
 from __future__ import annotations
 
+import math
 import os
 import stat
 import zipfile
@@ -23,6 +24,9 @@ class History:
     linear_momentum: kg m/s; joint_angles: rad, rotation vector of each slosh joint (n, nj, 3, joint
     frame); joint_rates: rad/s (n, nj, 3, joint frame); q, v: Pinocchio states (for replay/animation).
     spin_axis: the body-fixed spin axis (root frame); joint_names, model, source, w (rad/s), dt (s).
+    steady_energy (J), steady_momentum (N m s): energy and |angular momentum| of the steady spin the
+    run started from (the reference of :func:`slosh_pin.fit.energy_deviation`); NaN for a run from a
+    given state, or a file saved before they existed.
     """
     t: np.ndarray
     nutation: np.ndarray
@@ -41,6 +45,8 @@ class History:
     w: float
     dt: float
     integrator: str
+    steady_energy: float = math.nan
+    steady_momentum: float = math.nan
 
     @property
     def nutation_deg(self) -> np.ndarray:
@@ -64,7 +70,7 @@ class History:
         check_npz(path)
         try:
             with np.load(path, allow_pickle=False) as f:
-                kw = {fl.name: _value(fl.name, f[fl.name]) for fl in fields(cls)}
+                kw = {fl.name: _value(fl.name, f[fl.name]) for fl in fields(cls) if fl.name in f.files}
         except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as e:
             raise SloshModelError(f"{path}: not a slosh_pin history file ({e})") from None
         return cls(**kw)
@@ -88,7 +94,9 @@ FIELDS = {"t": ("f", ("n",)), "nutation": ("f", ("n",)), "spin_rate": ("f", ("n"
           "joint_names": ("U", ("j",)), "model": ("U", ()), "source": ("U", ()), "integrator": ("U", ()),
           "w": ("f", ()), "dt": ("f", ())}
 _TEXT = ("model", "source", "integrator")
-_SCALARS = ("w", "dt")
+_SCALARS = ("w", "dt", "steady_energy", "steady_momentum")
+#: Fields a file may lack (written before they existed): they keep their defaults.
+OPTIONAL = {"steady_energy": ("f", ()), "steady_momentum": ("f", ())}
 #: A member larger than this (bytes) may not be compressed more than MAX_RATIO times: sampled
 #: floats deflate ~1.1-3x; a zip bomb ~1000x.
 RATIO_FLOOR = 2 ** 20
@@ -106,7 +114,7 @@ def _header(z: zipfile.ZipFile, info: zipfile.ZipInfo) -> tuple[tuple, np.dtype,
 
 def _check_member(path, name: str, info: zipfile.ZipInfo, shape, dtype, head: int, dims: dict) -> int:
     """Bytes of the member's data after checking it against FIELDS[name]; binds dims n and j."""
-    kind, want = FIELDS[name]
+    kind, want = {**FIELDS, **OPTIONAL}[name]
     where = f"{path}: history field {name!r}"
     if dtype.kind != kind or dtype.hasobject:
         raise SloshModelError(f"{where}: dtype {dtype}, expected {'float' if kind == 'f' else 'text'}")
@@ -138,7 +146,8 @@ def check_npz(path: str | Path) -> None:
             if missing:
                 raise SloshModelError(f"{path}: not a slosh_pin history file (no {', '.join(missing)})")
             dims: dict = {}
-            total = sum(_check_member(path, k, members[k], *_header(z, members[k]), dims) for k in FIELDS)
+            present = [*FIELDS, *(k for k in OPTIONAL if k in members)]
+            total = sum(_check_member(path, k, members[k], *_header(z, members[k]), dims) for k in present)
     except (OSError, ValueError, EOFError, zipfile.BadZipFile) as e:
         if isinstance(e, SloshModelError):
             raise

@@ -22,6 +22,7 @@ frequency is |Im(lambda)|, the body-frame nutation frequency (rad/s).
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -82,7 +83,22 @@ class LinearResult:
         """Largest |lambda| (1/s): sets the integrator's step."""
         return float(np.abs(self.eigenvalues).max())
 
+    @property
+    def slowest_decay(self) -> float:
+        """Smallest decay rate -Re(lambda) (1/s) of the damped modes other than the nutation (inf when
+        there is none): how long a start-up transient can last. Modes with Re(lambda) within rounding of
+        0 carry no dissipation (symmetry directions, the CM's drift) and are left out."""
+        lam = self.eigenvalues
+        nut = lam[self.mode]
+        err = self.eigenvalue_error if self.eigenvalue_error is not None else 0.0
+        damped = ((np.abs(lam - nut) > 0) & (np.abs(lam - np.conj(nut)) > 0)
+                  & (lam.real < -(err + DECAY_FLOOR * self.w)))
+        return float(np.min(-lam[damped].real)) if damped.any() else math.inf
 
+
+#: A mode decays (LinearResult.slowest_decay) when -Re(lambda) exceeds its rounding bound plus this
+#: fraction of w.
+DECAY_FLOOR = 1e-12
 #: A mode other than the nutation grows when Re(lambda) > min(UNSTABLE_RTOL w, NUTATION_RTOL |Re
 #: lambda_nut|) + its rounding error bound (1/s). Relative to the spin and to the nutation's own growth
 #: (a lightly damped pendulum tips slowly, but still 25x faster than its very slow nutation grows: it must

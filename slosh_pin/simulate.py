@@ -203,8 +203,9 @@ def simulate(sm: SloshModel, rpm: float = 60.0, nutation_deg: float = 1.0, durat
     rtol is error-controlled too). samples_per_spin: recording rate (history memory is bounded by it,
     never every stage). stop_growth: stop early once the nutation angle has grown (or decayed) by this
     factor from its initial value (keeps a fit in the small-angle regime); None runs the full duration.
-    stop: a callable (t, nutation, joint_rates) -> bool over the samples so far, asked every few percent
-    of the run: True ends it (the time-constant fit's precision rule). q0, v0: start from this state
+    stop: a callable (History of the samples so far, arrays viewed not copied) -> bool, asked every
+    few percent of the run: True ends it (the time-constant fit's precision rule,
+    :func:`slosh_pin.fit.precise_enough`). q0, v0: start from this state
     instead. progress: a progress bar (off a terminal, a line every few seconds:
     :mod:`slosh_pin.progress`).
 
@@ -287,6 +288,7 @@ def simulate_spin(spin: SteadySpin, nutation_deg: float = 1.0, duration: float =
     are reused, not rebuilt)."""
     sm, w = spin.sm, spin.w
     _check_options(sm, duration, integrator, samples_per_spin, stop_growth, rtol)
+    q0_given = q0 if (q0 is not None and v0 is not None) else None
     lin, eq, q0, v0 = _start(spin, nutation_deg, dt is None, q0, v0)
     name = choose_integrator(integrator, lin, w, dt, rtol)
     if name == "etd4" and lin is None:
@@ -298,14 +300,16 @@ def simulate_spin(spin: SteadySpin, nutation_deg: float = 1.0, duration: float =
     health = _Health(spin, h0, clock.end if fixed else None, dt is not None, name,
                      None if fixed else (rtol or DEFAULT_RTOL))
     n_rec = (clock.end // clock.every + 2) if fixed else int(clock.end // clock.ticks_per_sample) + 2
-    rec = _Recorder(sm, spin.dynamics, eq.axes.spin, n_rec)
+    rec = _Recorder(sm, spin.dynamics, eq.axes.spin, n_rec, w, name)
+    if q0_given is None:  # the steady spin this run started from: the reference of the energy fit
+        rec.steady = (spin.dynamics.energy(eq.q, eq.v), float(np.linalg.norm(spin.dynamics.momentum(eq.q, eq.v)[1])))
     bar = _progress(progress, duration, sm.name)
     try:
         h_max = _run(step, clock, health, rec, q0, v0, stop_growth, stop, bar)
     finally:
         if bar is not None:
             bar.close()
-    return rec.history(sm, w, h0 if fixed else h_max, name)
+    return rec.history(h0 if fixed else h_max)
 
 
 def _fixed_step(sm, dt) -> float:
@@ -402,7 +406,7 @@ def _run(step, clock, health, rec, q, v, stop_growth, stop, bar) -> float:
                         break
                 if stop is not None and rec.count >= next_check:
                     next_check = int(rec.count * 1.05) + 1
-                    if stop(rec.t[:rec.count], rec.nut[:rec.count], rec.om[:rec.count]):
+                    if stop(rec.snapshot()):
                         break
             if k > MAX_STEPS:
                 raise health.fail(k, f"more than MAX_STEPS = {MAX_STEPS:.0e} steps", q)
@@ -412,7 +416,10 @@ def _run(step, clock, health, rec, q, v, stop_growth, stop, bar) -> float:
 class _Recorder:
     """The history of one run, allocated once: one row per recorded sample, never per stage."""
 
-    def __init__(self, sm: SloshModel, dyn: Dynamics, spin_axis: np.ndarray, n_rec: int):
+    def __init__(self, sm: SloshModel, dyn: Dynamics, spin_axis: np.ndarray, n_rec: int, w: float,
+                 integrator: str):
+        self.sm, self.w, self.integrator = sm, w, integrator
+        self.steady = (math.nan, math.nan)  # (energy J, |H| N m s) of the steady spin started from
         self.dyn, self.spin_axis, self.pv = dyn, spin_axis, dyn.pivots
         pv, model = self.pv, sm.model
         self.iv = np.concatenate([np.arange(i, i + 3) for i in pv.idx_v]) if pv.n else np.zeros(0, int)
@@ -437,11 +444,20 @@ class _Recorder:
         self.count += 1
         return self.e[i], self.h[i]
 
-    def history(self, sm: SloshModel, w: float, h: float, integrator: str) -> History:
-        n = self.count  # copies: the unused tail is freed
+    def history(self, h: float) -> History:
+        """The run's History (copies: the unused tail is freed); h: its (largest) step, s."""
+        return self._history(h, np.copy)
+
+    def snapshot(self) -> History:
+        """The samples so far as a History of views (for the stop rule: no copies)."""
+        return self._history(math.nan, lambda a: a)
+
+    def _history(self, h: float, take) -> History:
+        n, sm = self.count, self.sm
         return History(
-            t=self.t[:n].copy(), nutation=self.nut[:n].copy(), spin_rate=self.spin[:n].copy(),
-            energy=self.e[:n].copy(), momentum=self.h[:n].copy(), linear_momentum=self.p[:n].copy(),
-            joint_angles=self.th[:n].copy(), joint_rates=self.om[:n].copy(), q=self.q[:n].copy(),
-            v=self.v[:n].copy(), spin_axis=self.spin_axis, joint_names=tuple(j.name for j in sm.slosh),
-            model=sm.name, source=sm.source, w=w, dt=h, integrator=integrator)
+            t=take(self.t[:n]), nutation=take(self.nut[:n]), spin_rate=take(self.spin[:n]),
+            energy=take(self.e[:n]), momentum=take(self.h[:n]), linear_momentum=take(self.p[:n]),
+            joint_angles=take(self.th[:n]), joint_rates=take(self.om[:n]), q=take(self.q[:n]),
+            v=take(self.v[:n]), spin_axis=self.spin_axis, joint_names=tuple(j.name for j in sm.slosh),
+            model=sm.name, source=sm.source, w=self.w, dt=h, integrator=self.integrator,
+            steady_energy=float(self.steady[0]), steady_momentum=float(self.steady[1]))

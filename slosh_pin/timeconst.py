@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import SloshModelError
-from .fit import fit_history, precise_enough
+from .fit import STOP_SIGMAS, fit_history, precise_enough
 from .history import History
 from .simulate import simulate_spin
 from .spin import check_stable_spin
@@ -26,9 +26,16 @@ METHODS = ("linear", "simulate")
 #: reached PRECISION (tens to a few hundred seconds on the bundled models and generated stacks), or
 #: once the nutation has grown 10x; an explicit duration runs in full.
 SIM_DURATION = 600.0
-#: Default precision of a simulated time constant: standard error of 1/tau over |1/tau|
-#: (:attr:`slosh_pin.fit.Fit.relative_error`: block scatter and finite-amplitude bias).
+#: Default precision of a simulated time constant: a run stops once STOP_SIGMAS (2) standard errors of
+#: 1/tau are within this fraction of |1/tau| (:attr:`slosh_pin.fit.Fit.relative_error`: block scatter,
+#: start-up transient and finite amplitude).
 PRECISION = 1e-3
+#: Default initial nutation (deg) of a method="simulate" time constant. tau is a small-amplitude
+#: property: the growth rate at a finite angle differs from it by O(theta^2), up to 64 theta^2 (rad) of
+#: 1/tau on the stacks measured (2 % at 1 deg on a generated oblate stack, 0.04 % on the bundled models;
+#: slosh_pin.fit.AMPLITUDE_ALLOWANCE), 400x less at 0.05 deg. The energy fit's precision does not suffer
+#: from a small start: its ripple is relative.
+NUTATION_DEG = 0.05
 #: Options only method="simulate" reads (a linear time constant refuses them rather than ignore them).
 SIMULATE_ONLY = ("nutation_deg", "duration", "precision", "dt", "integrator", "rtol", "samples_per_spin",
                  "stop_growth", "q0", "v0")
@@ -71,11 +78,11 @@ def nutation_frequency(history: History) -> float:
 def time_constant(sm: SloshModel, rpm: float = 60.0, method: str = "linear", **sim_options) -> TimeConstant:
     """Nutation time constant at ``rpm`` by ``method`` ("linear" or "simulate").
 
-    For "simulate": ``nutation_deg`` initial nutation (default 1), ``duration`` s (default: stop once the
-    fit's standard error of 1/tau is at most ``precision`` of it, default :data:`PRECISION`, within
-    :data:`SIM_DURATION`), other options passed to :func:`slosh_pin.simulate.simulate` (dt, integrator,
-    rtol, stop_growth, progress); the fit starts once the start-up transient has settled
-    (:func:`slosh_pin.fit.fit_history`). "linear" refuses those options (:data:`SIMULATE_ONLY`).
+    For "simulate": ``nutation_deg`` initial nutation (default :data:`NUTATION_DEG`), ``duration`` s
+    (default: stop once the fit has two standard errors of 1/tau within ``precision`` of it, default
+    :data:`PRECISION`, within :data:`SIM_DURATION`), other options passed to
+    :func:`slosh_pin.simulate.simulate` (dt, integrator: default :func:`fit_integrator`, rtol,
+    stop_growth, progress); the fit is the energy fit of :func:`slosh_pin.fit.fit_history`. "linear" refuses those options (:data:`SIMULATE_ONLY`).
 
     Both methods work about the relative equilibrium :func:`slosh_pin.linear.linearize` settles on
     (docs/stability.md) and both refuse, with a SloshModelError, what has no nutation time
@@ -113,23 +120,36 @@ def time_constant_at(spin: SteadySpin, method: str = "linear", nutation_deg: flo
         return _linear(spin, lin)
     if precision is not None and not 0 < precision < 1:
         raise SloshModelError(f"{spin.sm.source}: precision={precision!r}: must be in (0, 1)")
-    stop = precise_enough(precision or PRECISION) if duration is None else None
-    hist = simulate_spin(spin, nutation_deg=1.0 if nutation_deg is None else nutation_deg,
+    stop = precise_enough(precision or PRECISION, lin.slowest_decay) if duration is None else None
+    if sim_options.get("integrator", "auto") == "auto" and sim_options.get("dt") is None:
+        sim_options["integrator"] = fit_integrator(lin)
+    hist = simulate_spin(spin, nutation_deg=NUTATION_DEG if nutation_deg is None else nutation_deg,
                          duration=SIM_DURATION if duration is None else duration, stop=stop, **sim_options)
-    fit = fit_history(hist)
+    fit = fit_history(hist, slowest_decay=lin.slowest_decay)
     short = precision_shortfall(fit, hist, precision or PRECISION) if stop is not None else ""
     return TimeConstant("simulate", spin.rpm, fit.tau_s, nutation_frequency(hist), (fit, hist),
                         fit.tau_err_s, fit.ripple, short)
+
+
+def fit_integrator(lin) -> str:
+    """The scheme of a default simulate-and-fit run: etd4 (error-controlled, exponential about steady
+    spin) whenever steady spin is stable but for the nutation, else rk8 (:data:`slosh_pin.simulate.
+    INTEGRATORS`). Unlike a plain :func:`~slosh_pin.simulate.simulate`, which keeps rk8 on non-stiff
+    stacks for its energy conservation over thousands of seconds, a fit needs tens of seconds near
+    steady spin, where etd4 is 2-3x cheaper per simulated second on every stack measured
+    (benchmarks/bench_stacks.py) and its error control keeps the growth rate (tests/test_fit.py)."""
+    return "etd4" if lin is not None and not lin.unstable_modes.size else "rk8"
 
 
 def precision_shortfall(fit, hist: History, precision: float) -> str:
     """"" when the fit's relative standard error is within ``precision``; else what the run reached and
     why it stopped (the duration limit, or the nutation's growth), so a number never hides its trust."""
     rel = abs(fit.tau_err_s / fit.tau_s) if fit.tau_s and math.isfinite(fit.tau_s) else math.inf
-    if rel <= precision:
+    if STOP_SIGMAS * rel <= precision:
         return ""
     change = hist.nutation[-1] / hist.nutation[0] if hist.nutation[0] > 0 else math.nan
-    return (f"the fit reached +/- {100 * rel:.2g}% of tau, not the requested {100 * precision:.2g}%, in "
+    return (f"the fit reached +/- {100 * STOP_SIGMAS * rel:.2g}% of tau (two standard errors), not the "
+            f"requested {100 * precision:.2g}%, in "
             f"{hist.t[-1]:.4g} s of simulation (nutation changed {change:.3g}x): pass a longer duration "
             "for a tighter answer")
 

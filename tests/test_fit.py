@@ -10,6 +10,7 @@ import pytest
 
 import slosh_pin as sp
 from slosh_pin.fit import block_error, fit_history, fit_time_constant, precise_enough, settled_time
+from slosh_pin.history import History
 from slosh_pin.timeconst import PRECISION, SIM_DURATION
 
 
@@ -68,13 +69,29 @@ def test_settled_time_finds_the_transient():
     assert fit_time_constant(t, nut, slosh_rates=slow).t_start > 30.0
 
 
+def _synthetic(t, nut, q=None):
+    """A History of only what the fits read: angle nutation, and an energy deviation q (J) if given."""
+    n = len(t)
+    e = np.zeros(n) if q is None else np.asarray(q, float)  # w = 0: Q = E - E_s
+    return History(t=t, nutation=nut, spin_rate=np.zeros(n), energy=e, momentum=np.ones((n, 3)),
+                   linear_momentum=np.zeros((n, 3)), joint_angles=np.zeros((n, 0, 3)),
+                   joint_rates=np.zeros((n, 0, 3)), q=np.zeros((n, 7)), v=np.zeros((n, 6)),
+                   spin_axis=np.array([0, 0, 1.0]), joint_names=(), model="synthetic", source="synthetic",
+                   w=0.0, dt=t[1] - t[0], integrator="none", steady_energy=math.nan if q is None else 0.0,
+                   steady_momentum=math.nan if q is None else math.sqrt(3))
+
+
 def test_exact_exponential_fits_exactly_and_stops():
     t = np.linspace(0, 400, 3201)
     nut = 0.01 * np.exp(t / 1000.0)
     f = fit_time_constant(t, nut)
     assert f.tau_s == pytest.approx(1000.0, rel=1e-9) and f.tau_err_s < 1e-6
-    assert precise_enough(1e-3)(t, nut, np.zeros((len(t), 0)))
-    assert not precise_enough(1e-3)(t[:50], nut[:50], np.zeros((50, 0)))  # too few samples to judge
+    assert precise_enough(1e-3)(_synthetic(t, nut))
+    assert not precise_enough(1e-3)(_synthetic(t[:50], nut[:50]))  # too few samples to judge
+    # the energy fit of the same growth: Q ~ -theta^2, with a 1 % ripple of the angle left out of Q
+    q = -3.0 * nut ** 2
+    f = fit_history(_synthetic(t, nut * (1 + 0.01 * np.sin(9.0 * t)), q))
+    assert f.observable == "energy" and f.tau_s == pytest.approx(1000.0, rel=1e-9)
 
 
 def _cli(*args):
@@ -83,18 +100,21 @@ def _cli(*args):
 
 
 def test_cli_reports_error_and_warns_on_disagreement():
-    """A 5 s run is 1.5% off and says so with its error bar (+/- 1.9e+02 s: no disagreement); a 2 s run
+    """A 5 s run (40 samples) is within its error bar of linear (the energy fit: 0.006% off); a 2 s run
     is too short for any error estimate: a warning on stderr and in the JSON."""
     r = _cli("triana_slug", "--method", "both", "--duration", "5", "--json", "--quiet")
     out = json.loads(r.stdout)
     sim = out["results"][1]
-    assert sim["method"] == "simulate" and abs(sim["tau_s"] - 116.368) < sim["tau_err_s"]
+    assert sim["method"] == "simulate" and abs(sim["tau_s"] - 116.368) < 2 * sim["tau_err_s"] < 1.0
+    assert "warning" not in out or not out["warning"]
     r = _cli("triana_slug", "--method", "both", "--duration", "2", "--json", "--quiet")
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     assert "warning" in r.stderr and "too short" in out["warning"] and out["results"][1]["tau_err_s"] is None
     r = _cli("triana_slug", "--method", "simulate", "--quiet")
-    assert r.returncode == 0 and " +/- " in r.stdout and "tau = 116.3" in r.stdout
+    assert r.returncode == 0 and " +/- " in r.stdout and "log(energy nutation)" in r.stdout
+    tau, err = (float(x) for x in r.stdout.split("tau = ")[1].split(" s ")[0].split(" +/- "))
+    assert abs(tau - 116.368) < 2 * err < 1e-3 * tau
 
 
 def test_cli_refuses_what_linear_ignores():
@@ -110,10 +130,11 @@ def test_a_precision_the_run_cannot_reach_is_said(triana_slug):
     run reaches before its nutation has grown 10x, and the result says what it did reach instead of
     passing off a looser number as the requested one (CLI: stderr and the JSON's warning)."""
     ok = sp.time_constant(triana_slug, rpm=60, method="simulate")
-    assert ok.warning == "" and abs(ok.tau_err_s / ok.tau_s) <= 1e-3
+    assert ok.warning == "" and 2 * abs(ok.tau_err_s / ok.tau_s) <= 1e-3
     short = sp.time_constant(triana_slug, rpm=60, method="simulate", precision=1e-6)
     rel = abs(short.tau_err_s / short.tau_s)
-    assert rel > 1e-6 and f"+/- {100 * rel:.2g}%" in short.warning and "requested 0.0001%" in short.warning
+    assert rel > 1e-6 and f"+/- {200 * rel:.2g}% of tau (two standard errors)" in short.warning
+    assert "requested 0.0001%" in short.warning
     r = _cli("triana_slug", "--method", "simulate", "--precision", "1e-6", "--json", "--quiet")
     assert r.returncode == 0, r.stderr
     assert "requested 0.0001%" in json.loads(r.stdout)["warning"] and "requested" in r.stderr

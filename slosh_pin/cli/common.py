@@ -7,6 +7,7 @@ from ..errors import SloshModelError
 from ..errors import number as number_arg
 from ..models import load, names
 from ..params import parse_assignment
+from ..timeconst import NUTATION_DEG
 
 UNITS = ("Units: SI (kg, m, s, rad, N m); spin rate in rpm; stiffness N m/rad, damping N m s/rad; "
          "time constants in s (negative = nutation decays); frequencies in rad/s (body frame).")
@@ -50,9 +51,10 @@ def parse_set(items: list[str] | None) -> dict[str, object]:
 
 
 def add_model_options(p: argparse.ArgumentParser, simulate: bool = True,
-                      duration_default: str = "") -> None:
-    """MODEL, --rpm, --set and (for simulations) --nutation-deg, --duration (``duration_default``: what
-    an omitted --duration means, for the help)."""
+                      duration_default: str = "", nutation_default: float = NUTATION_DEG) -> None:
+    """MODEL, --rpm, --set and (for simulations) --nutation-deg (default ``nutation_default``: a time
+    constant's small-amplitude default, :data:`slosh_pin.timeconst.NUTATION_DEG`), --duration
+    (``duration_default``: what an omitted --duration means, for the help)."""
     p.add_argument("model", metavar="MODEL",
                    help=f"URDF file, or a bundled model: {', '.join(names())}")
     p.add_argument("--rpm", type=number_arg, default=60.0, help="spin rate, rpm")
@@ -61,7 +63,8 @@ def add_model_options(p: argparse.ArgumentParser, simulate: bool = True,
                         "JOINT.PARAM[.AXES] (JOINT may be a glob, e.g. 'tank_*.damping'), VALUE one number or "
                         "one per axis; repeatable (default: as in the URDF)")
     if simulate:
-        p.add_argument("--nutation-deg", type=number_arg, default=1.0, help="initial nutation angle, degrees")
+        p.add_argument("--nutation-deg", type=number_arg, default=nutation_default,
+                       help=f"initial nutation angle, degrees (default: {nutation_default})")
         p.add_argument("--duration", type=number_arg, default=None,
                        help=f"simulated time, s (default: {duration_default or 'see the command'})")
 

@@ -22,13 +22,13 @@ def _json_number(x: float) -> float | None:
 
 def register(sub) -> None:
     t = sub.add_parser("timeconst", help="nutation time constant of a model", description=UNITS)
-    add_model_options(t, duration_default=f"run until the fit's standard error of 1/tau is at most "
-                                          f"--precision, at most {SIM_DURATION:g} s; used by --method "
+    add_model_options(t, duration_default=f"run until two standard errors of the fit's 1/tau are within "
+                                          f"--precision of it, at most {SIM_DURATION:g} s; used by --method "
                                           "simulate or both")
     t.add_argument("--method", choices=("linear", "simulate", "both"), default="linear",
                    help="linearisation about steady spin, a simulation with an exponential fit, or both")
     t.add_argument("--precision", type=number, default=None,
-                   help=f"simulate: stop once the standard error of 1/tau is this fraction of it (default: "
+                   help=f"simulate: stop once two standard errors of 1/tau are within this fraction of it (default: "
                         f"{PRECISION:g}; not with --duration)")
     t.add_argument("--rtol", type=number, default=None,
                    help="simulate: relative tolerance of the error-controlled step (default: the "
@@ -116,8 +116,10 @@ def run(args) -> int:
               f"tau = {r.tau_s:.6g}{err} s ({kind}), nutation frequency {r.frequency_rad_s:.6g} rad/s")
         if r.method == "simulate":
             fit, hist = r.detail
-            print(f"  simulated {hist.t[-1]:.4g} s ({hist.integrator}), fitted over [{fit.t_start:.4g}, "
-                  f"{fit.t_end:.4g}] s; log-nutation ripple {fit.ripple:.2g} peak to peak")
+            measure = "energy nutation" if fit.observable == "energy" else "nutation angle"
+            print(f"  simulated {hist.t[-1]:.4g} s ({hist.integrator}) from {hist.nutation_deg[0]:.3g} deg, "
+                  f"fitted over [{fit.t_start:.4g}, {fit.t_end:.4g}] s; log({measure}) ripple "
+                  f"{fit.ripple:.2g} peak to peak")
     if deflection:
         print("  about the deflected relative equilibrium the spin pulls the slosh bodies to: "
               + ", ".join(f"{n} turned {d:.4g} deg" for n, d in deflection.items())
@@ -143,8 +145,10 @@ def as_json(args, sm, res, deflection: dict, warning: str = "") -> dict:
                "nutation_deg": args.nutation_deg if simulated else None,
                "duration_s": args.duration if simulated else None}
     if sim is not None:  # what the simulation ran with, and for how long
+        fit, hist = sim.detail
         options.update({"precision": (args.precision or PRECISION) if args.duration is None else None,
-                        "rtol": args.rtol, "simulated_s": float(sim.detail[1].t[-1])})
+                        "rtol": args.rtol, "simulated_s": float(hist.t[-1]), "integrator": hist.integrator,
+                        "fitted": fit.observable, "fit_window_s": [fit.t_start, fit.t_end]})
     joints = {j.name: {"kind": j.kind, "spring": j.spring, "stiffness": list(j.stiffness),
                        "damping": list(j.damping)}
               for j in sm.slosh}

@@ -7,7 +7,7 @@ from .common import UNITS, add_model_options, model_from_args
 
 def register(sub) -> None:
     v = sub.add_parser("view", help="animate the coning stack in meshcat", description=UNITS)
-    add_model_options(v, duration_default=command.DURATION_HELP)
+    add_model_options(v, duration_default=command.DURATION_HELP, nutation_default=1.0)
     command.add_arguments(v)
     v.set_defaults(func=run)
 

@@ -22,11 +22,13 @@ from ..slug2body import simulate_slug_2body
 from ..spin import stack_axes
 from ..studies.sweep import minimum, sweep
 from ..tank import fill_fraction, slug_inertia
-from ..timeconst import time_constant
+from ..timeconst import SIM_DURATION, time_constant
 from ..units import rpm_to_rad_s
 
 #: Fig. 4's long pendulum run (s): long enough to show the growth, beyond the tables' 600 s fit.
 FIG4_PENDULUM_S = 1500.0
+#: Fig. 4's initial nutation (deg): the growth drawn as the paper's figure shows it.
+FIG4_NUTATION_DEG = 1.0
 #: Fig. 6's stiffness grid and the curves' names.
 FIG6_GRID = "5:200:60:log"
 NOMINAL, SWIRL_LOCKED, SMALL_SPIN = ("3-DOF (nominal)", "swirl locked (k_z = 1e4 N m/rad)",
@@ -87,20 +89,25 @@ def table2(cx: Context) -> list[dict]:
 
 
 def triana_60(cx: Context) -> dict:
-    """The Triana slug and pendulum at 60 rpm by both methods (the simulate runs kept for Fig. 4)."""
+    """The Triana slug and pendulum at 60 rpm by both methods (the tables' rows)."""
     return {key: {m: time_constant(sm, 60, m, progress=cx.progress) for m in ("linear", "simulate")}
             for key, sm in (("slug_60", cx.slug), ("pendulum_60", cx.pend))}
 
 
-def fig4(cx: Context, runs: dict) -> dict:
-    """Nutation growth, slug vs pendulum: the tables' own simulate runs and fits, and the pendulum run
-    continued to FIG4_PENDULUM_S with a fit over that longer window."""
-    long = simulate(cx.pend, 60, duration=FIG4_PENDULUM_S, stop_growth=None, progress=cx.progress)
-    fits = {"slug": runs["slug_60"]["simulate"].detail[0],
-            "pendulum": runs["pendulum_60"]["simulate"].detail[0],
+def fig4(cx: Context) -> dict:
+    """Nutation growth, slug vs pendulum, as the paper draws it: runs from FIG4_NUTATION_DEG fitted
+    the paper's way (a line through log of the nutation angle): the slug until its nutation has grown
+    10x, the pendulum for FIG4_PENDULUM_S, fitted over its first SIM_DURATION s and over all of it.
+    (The tables' simulate column is the default run instead: 0.1 deg, stopped by its energy fit's
+    precision after a few seconds, too short to show the growth.)"""
+    slug = simulate(cx.slug, 60, nutation_deg=FIG4_NUTATION_DEG, duration=SIM_DURATION, progress=cx.progress)
+    long = simulate(cx.pend, 60, nutation_deg=FIG4_NUTATION_DEG, duration=FIG4_PENDULUM_S, stop_growth=None,
+                    progress=cx.progress)
+    first = long.t <= SIM_DURATION
+    fits = {"slug": fit_time_constant(slug.t, slug.nutation),
+            "pendulum": fit_time_constant(long.t[first], long.nutation[first]),
             "pendulum_long": fit_time_constant(long.t, long.nutation)}
-    return {"histories": {"slug": runs["slug_60"]["simulate"].detail[1], "pendulum_long": long},
-            "fits": fits}
+    return {"histories": {"slug": slug, "pendulum_long": long}, "fits": fits}
 
 
 def fig3(cx: Context) -> dict:
@@ -202,7 +209,7 @@ def compute(workers: int | None = None, progress: bool = False) -> tuple[dict, d
     res = {"fill": fill_fraction(stacks.TRIANA_PROPELLANT, 1000.0, stacks.TRIANA_TANK_RADIUS),
            "table1": table1(cx), "table2": table2(cx),
            **{key: {m: r.tau_s for m, r in v.items()} for key, v in runs.items()}}
-    data = {"fig4": fig4(cx, runs), "fig3": fig3(cx), "fig5": fig5(cx)}
+    data = {"fig4": fig4(cx), "fig3": fig3(cx), "fig5": fig5(cx)}
     with tempfile.TemporaryDirectory() as td:
         no_swirl = _variant(Path(td), "pendulum_small_spin_inertia", stacks.triana_pendulum(pendulum_spin=1e-6))
         data["fig6"] = fig6(cx, no_swirl)

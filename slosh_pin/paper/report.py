@@ -126,14 +126,17 @@ def _triana(res: dict) -> list[str]:
                  _diff(f5["min_tau"], PAPER["fig5_min"]), f"{f5['simulate_at_min']:.2f}",
                  _diff(f5["simulate_at_min"], PAPER["fig5_min"])])
     fits = [[label, f"{w[0]:.0f}-{w[1]:.0f}", f"{f4[key]:.2f}"] for key, label, w in (
-        ("slug", "spherical slug, c_F: the table's simulate run", res["fig4_windows"]["slug"]),
-        ("pendulum", "3-DOF pendulum: the table's simulate run", res["fig4_windows"]["pendulum"]),
+        ("slug", "spherical slug, c_F, from 1 deg until 10x", res["fig4_windows"]["slug"]),
+        ("pendulum", "3-DOF pendulum, from 1 deg", res["fig4_windows"]["pendulum"]),
         ("pendulum_long", "3-DOF pendulum, run continued (longer window)", res["fig4_windows"]["pendulum_long"]))]
     return ["## Triana at 60 rpm (Fig. 4)", "",
             *_table(["case", "paper (s)", "slosh_pin linear", "diff", "slosh_pin simulate", "diff"], rows), "",
             "The fits drawn in Fig. 4:", "", *_table(["run", "fit window (s)", "tau (s)"], fits), "",
-            "The slug's fit and the pendulum's first fit are the simulate column above. The longer window gives a "
-            f"longer tau ({f4['pendulum_long']:.2f} s against {f4['pendulum']:.2f} s): the pivot's "
+            "The simulate column above is the default run: 0.1 deg of nutation, its energy nutation fitted "
+            "and the run stopped once two standard errors are within 0.1% (a few seconds). Fig. 4 draws runs "
+            "from 1 deg fitted the paper's way, a line through log of the nutation angle; at 1 deg the "
+            "growth rate carries a finite-amplitude part, O(theta^2) (docs, \"Validation\"). The longer window "
+            f"gives a longer tau ({f4['pendulum_long']:.2f} s against {f4['pendulum']:.2f} s): the pivot's "
             "rotation-vector spring stiffens as the free swirl angle drifts under coning, a second-order "
             "effect of the specified spring law (docs, \"Validation\"); the linear tau "
             f"({res['pendulum_60']['linear']:.2f} s) is the small-angle limit.", "",

@@ -1,0 +1,184 @@
+"""The energy fit of a simulated time constant (slosh_pin.fit, module doc): its observable obeys the
+energy balance, ripples orders of magnitude less than the nutation angle, and the default
+simulate-and-fit built on it agrees with the independent linear time constant, within its own error,
+on generated stacks no other test contains; the finite-amplitude allowance covers the measured
+O(theta^2) bias; and the run stays right when the exponential integrator is handed a wrong linear part
+(simulate stays an independent check of linear)."""
+import math
+
+import numpy as np
+import pytest
+
+import slosh_pin as sp
+import slosh_pin.simulate  # noqa: F401  (the module, for monkeypatching: sp.simulate is the function)
+from slosh_pin.builder import Pendulum, Slug, core_for_totals, write_urdf
+from slosh_pin.fit import AMPLITUDE_ALLOWANCE, STOP_SIGMAS, energy_deviation, fit_history
+from slosh_pin.spin import initial_state
+from slosh_pin.timeconst import PRECISION
+
+SIM = __import__("sys").modules["slosh_pin.simulate"]
+
+
+def _pendulum(name, angle_deg, r, z, mass, inertia, k, c, arm=0.12, drop=0.0):
+    u = np.array([math.cos(math.radians(angle_deg)), math.sin(math.radians(angle_deg)), 0.0])
+    return Pendulum(f"{name}_pivot", name, tuple(r * u + [0, 0, z]), tuple(arm * u + [0, 0, -drop]), mass,
+                    (inertia,) * 3, (k,) * 3, (c,) * 3)
+
+
+def _stacks():
+    """name: (URDF text, rpm). Own numbers: three unequal tanks at uneven angles on a core with
+    products of inertia; an oblate core with two tanks (nutation decays); a slug 0.5 m off the spin
+    axis beside a pendulum; two small bobs under heavy damping (c / I = 1500 1/s)."""
+    z = 0.6
+    three = [_pendulum("a", 10, 0.55, z, 45.0, 0.15, 8.0, 2.0), _pendulum("b", 140, 0.45, z + 0.2, 30.0, 0.1, 3.0, 1.2),
+             _pendulum("c", 250, 0.6, z - 0.1, 25.0, 0.08, 12.0, 0.8, drop=0.04)]
+    oblate = [_pendulum(n, a, 0.7, z, 70.0, 0.12, 15.0, 9.0) for n, a in (("a", 0), ("b", 180))]
+    offaxis = [Slug("slug_pivot", "slug", (0.5, 0.1, z + 0.25), 70.0, 1.2, 6.0),
+               _pendulum("p", 200, 0.4, z, 35.0, 0.1, 4.0, 2.5)]
+    damped = [_pendulum(n, a, 0.5, z, 25.0, 0.04, 6.0, 60.0) for n, a in (("a", 30), ("b", 210))]
+    cores = {"three_tanks_poi": (1300.0, ((1000.0, 35.0, -20.0), (35.0, 950.0, 25.0), (-20.0, 25.0, 380.0))),
+             "oblate": (1100.0, (480.0, 500.0, 860.0)),
+             "offaxis_slug": (1400.0, (1050.0, 1000.0, 390.0)),
+             "damped_bobs": (1500.0, (1100.0, 1080.0, 400.0))}
+    tanks = {"three_tanks_poi": three, "oblate": oblate, "offaxis_slug": offaxis, "damped_bobs": damped}
+    rpm = {"three_tanks_poi": 50.0, "oblate": 28.0, "offaxis_slug": 55.0, "damped_bobs": 40.0}
+    return {n: (write_urdf(n, core_for_totals("core", m, (0, 0, z), i, tanks[n]), tanks[n]), rpm[n])
+            for n, (m, i) in cores.items()}
+
+
+@pytest.fixture(scope="module")
+def generated(tmp_path_factory):
+    d = tmp_path_factory.mktemp("energy_fit")
+    out = {}
+    for name, (text, rpm) in _stacks().items():
+        (d / f"{name}.urdf").write_text(text)
+        out[name] = (sp.load(str(d / f"{name}.urdf")), rpm)
+    return out
+
+
+def test_energy_deviation_falls_by_the_dampers_dissipation(triana_pendulum):
+    """dQ/dt = dE/dt = -sum c omega^2 (|H| is constant): Q's change over 20 s equals the integral of
+    the dampers' power from the recorded joint rates (Simpson's rule on 64 samples per spin)."""
+    h = sp.simulate(triana_pendulum, 60.0, duration=20.0, samples_per_spin=64, stop_growth=None)
+    q = energy_deviation(h)
+    c = np.array(triana_pendulum.joint("tank_pivot").damping)
+    power = np.einsum("nj k,k,nj k->n".replace(" ", ""), h.joint_rates, c, h.joint_rates)
+    n = (len(h.t) - 1) // 2 * 2  # an even number of intervals
+    dt = h.t[1] - h.t[0]
+    lost = dt / 3 * (power[0] + power[n] + 4 * power[1:n:2].sum() + 2 * power[2:n - 1:2].sum())
+    assert q[n] - q[0] == pytest.approx(-lost, rel=1e-4)
+    assert q[n] < q[0] < 0  # prolate: the nutation's Q is negative and grows in size as energy is lost
+
+
+def test_energy_ripple_orders_below_the_angle_ripple(generated):
+    """On elliptical coning (products of inertia, three unequal tanks) the nutation angle's log ripples
+    by a percent; Q, conserved by the undamped motion, by 100x less: the fits agree within errors."""
+    sm, rpm = generated["three_tanks_poi"]
+    h = sp.simulate(sm, rpm, nutation_deg=0.1, duration=120.0, stop_growth=None)
+    energy, angle = fit_history(h), fit_history(h, observable="angle")
+    assert energy.observable == "energy" and angle.observable == "angle"
+    assert angle.ripple > 100 * energy.ripple, (angle.ripple, energy.ripple)
+    assert abs(energy.tau_s - angle.tau_s) <= 2 * math.hypot(energy.tau_err_s, angle.tau_err_s)
+    assert energy.tau_err_s < angle.tau_err_s / 10
+
+
+@pytest.mark.parametrize("name", ["three_tanks_poi", "oblate", "offaxis_slug", "damped_bobs"])
+def test_default_simulate_agrees_with_linear_on_generated_stacks(generated, name):
+    """The default simulate-and-fit (0.1 deg, etd4, stopped by its precision rule) on each generated
+    kind: within two of its standard errors of linear (and so within PRECISION), its error within
+    the stopping rule's, after under 2 minutes of simulated time."""
+    sm, rpm = generated[name]
+    lin = sp.time_constant(sm, rpm)
+    sim = sp.time_constant(sm, rpm, "simulate")
+    fit, hist = sim.detail
+    assert fit.observable == "energy" and sim.warning == ""
+    assert abs(sim.tau_s - lin.tau_s) <= 2 * sim.tau_err_s, (sim.tau_s, sim.tau_err_s, lin.tau_s)
+    assert STOP_SIGMAS * sim.tau_err_s <= PRECISION * abs(sim.tau_s) * 1.0001
+    assert abs(sim.tau_s / lin.tau_s - 1) < PRECISION
+    assert hist.t[-1] < 120.0
+    if name == "oblate":
+        assert lin.tau_s < 0 and sim.tau_s < 0
+
+
+@pytest.mark.parametrize("name", ["triana_pendulum", "oblate"])
+def test_finite_amplitude_bias_is_theta_squared_and_allowed_for(generated, name):
+    """The growth rate at a finite nutation moves from the linear one as theta^2 (1 deg: 4x the
+    0.5 deg shift); its coefficient is within AMPLITUDE_ALLOWANCE, the error's allowance for it."""
+    sm, rpm = (sp.load(name), 60.0) if name in sp.models.names() else generated[name]
+    lin = sp.linearize(sm, rpm)
+    shift = {}
+    for deg in (1.0, 0.5):
+        h = sp.simulate(sm, rpm, nutation_deg=deg, duration=60.0, stop_growth=None, rtol=1e-7)
+        rate = 1.0 / fit_history(h, t_start=20.0).tau_s
+        shift[deg] = (rate * lin.tau_s - 1.0, float(np.mean(h.nutation[h.t >= 20.0] ** 2)))
+    assert shift[1.0][0] / shift[0.5][0] == pytest.approx(4.0, rel=0.2), shift
+    coeff = abs(shift[1.0][0]) / shift[1.0][1]
+    assert 0.05 < coeff < AMPLITUDE_ALLOWANCE, coeff
+
+
+def test_a_wrong_linear_part_costs_steps_not_accuracy(triana_pendulum, monkeypatch):
+    """etd4 is exact for its linear part L: handed an L 20% off (every entry scaled), its error
+    control still brings the run's tau within its error of the linear one (the remainder F - L z
+    carries the difference), so the simulated tau checks linear instead of echoing it."""
+    lin = sp.time_constant(triana_pendulum, 60.0)
+    right = sp.time_constant(triana_pendulum, 60.0, "simulate")
+    real = SIM.deviation_matrix
+    monkeypatch.setattr(SIM, "deviation_matrix", lambda a, xi: 0.8 * real(a, xi))
+    wrong = sp.time_constant(triana_pendulum, 60.0, "simulate")
+    assert wrong.detail[1].integrator == "etd4"
+    assert abs(wrong.tau_s - lin.tau_s) <= 2 * wrong.tau_err_s, (wrong.tau_s, wrong.tau_err_s)
+    assert abs(wrong.tau_s - right.tau_s) <= 2 * math.hypot(wrong.tau_err_s, right.tau_err_s)
+
+
+def test_a_run_from_a_given_state_is_fitted_by_its_angle(triana_slug):
+    """A run from the user's own (q0, v0) has no steady spin to measure Q from: the paper's fit of the
+    angle serves, and still matches linear."""
+    q0, v0 = initial_state(triana_slug, w=2 * math.pi, nutation_deg=1.0)
+    h = sp.simulate(triana_slug, 60.0, duration=120.0, q0=q0, v0=v0)
+    assert energy_deviation(h) is None
+    fit = fit_history(h)
+    assert fit.observable == "angle"
+    assert abs(fit.tau_s - sp.linearize(triana_slug, 60.0).tau_s) <= 2 * fit.tau_err_s
+
+
+def _light_slosh_oblate():
+    """An oblate core (nutation decays, tau ~ -7000 s) with a well damped tank and a second tank whose
+    damping (0.001 N m s/rad) lets its slosh mode decay only ~8x faster than the nutation."""
+    z = 0.4
+    tanks = [_pendulum("a", 0, 0.5, z - 0.1, 12.0, 0.03, 30.0, 7.0, arm=0.15),
+             _pendulum("b", 125, 0.6, z, 10.0, 0.02, 20.0, 0.001, arm=0.2)]
+    return write_urdf("light_slosh", core_for_totals("core", 800.0, (0, 0, z), (430.0, 445.0, 610.0), tanks), tanks)
+
+
+def test_a_slow_slosh_transient_is_in_the_error(tmp_path):
+    """(Found by review.) A start-up slosh transient decaying ~8x faster than an oblate stack's nutation
+    barely bends log Q within a window: block scatter and the convergence term both miss it, and the
+    fit alone is 0.25-0.5% off with an error bar 3-50x smaller (measured). The transient term (the
+    history's own transient share, decaying at the slowest damped mode's rate) keeps the error honest,
+    and the run says it fell short of the precision instead of stopping early."""
+    path = tmp_path / "light_slosh.urdf"
+    path.write_text(_light_slosh_oblate())
+    sm = sp.load(str(path))
+    lin = sp.linearize(sm, 30.0)
+    assert lin.tau_s < 0 and lin.slowest_decay < 20 * abs(1 / lin.tau_s)
+    sim = sp.time_constant(sm, 30.0, "simulate")
+    fit, hist = sim.detail
+    assert abs(sim.tau_s - lin.tau_s) <= 2 * sim.tau_err_s, (sim.tau_s, sim.tau_err_s, lin.tau_s)
+    assert sim.warning and "two standard errors" in sim.warning
+    blind = fit_history(hist, t_end=hist.t[len(hist.t) // 8])  # an early window without the term
+    assert abs(blind.tau_s - lin.tau_s) > 2 * blind.tau_err_s, (blind.tau_s, blind.tau_err_s)
+
+
+def test_a_history_file_keeps_the_reference_and_an_old_one_loads(triana_slug, tmp_path):
+    """The steady-spin reference travels with a saved history (the energy fit of the file equals the
+    run's); a file written before it existed loads with NaN and is fitted by its angle."""
+    from slosh_pin.history import History
+    h = sp.simulate(triana_slug, 60.0, nutation_deg=0.05, duration=30.0)
+    h.save(tmp_path / "run.npz")
+    back = History.load(tmp_path / "run.npz")
+    assert back.steady_energy == h.steady_energy and fit_history(back).tau_s == fit_history(h).tau_s
+    with np.load(tmp_path / "run.npz") as f:
+        old = {k: f[k] for k in f.files if not k.startswith("steady_")}
+    np.savez_compressed(tmp_path / "old.npz", **old)
+    legacy = History.load(tmp_path / "old.npz")
+    assert math.isnan(legacy.steady_energy) and fit_history(legacy).observable == "angle"
