@@ -7,11 +7,11 @@ core with products of inertia and a pendulum the spin deflects (60 rpm); an obla
 pendulums 0.8 m out (30 rpm, decaying); an off-axis slug, 0.6 m from the spin axis, beside a pendulum (60 rpm);
 two small, heavily damped pendulum bobs (c / I = 1200 1/s, 40 rpm).
 
-slosh_pin: ``sp.time_constant(sm, rpm, "simulate")`` as shipped: the scheme from the spectrum (etd4 on
-the stiff kind, rk8 elsewhere), the run stopped by its fit's own precision rule. MuJoCo: the largest RK4
+slosh_pin: ``sp.time_constant(sm, rpm, "simulate")`` as shipped: 0.05 deg, etd4, the energy fit, the
+run stopped by its fit's own precision rule (two standard errors within 0.1%). MuJoCo: the largest RK4
 step of a ladder that runs 20 s without blowing up (nutation < 3x, finite), halved until its tau is
-within 0.1%, for the shortest duration (from slosh_pin's, doubling) whose same log-fit is within 0.1%;
-the time is that one run. Ratios are medians of interleaved repeats in this run (the machine is shared).
+within 0.1%, for the shortest duration (5 s, doubling) whose log-fit of the nutation angle (the paper's
+fit) is within 0.1% of linear; the time is that one run (the search is not counted). Ratios are medians of interleaved repeats in this run (the machine is shared).
 """
 from __future__ import annotations
 
@@ -27,12 +27,18 @@ from slosh_pin.builder import Pendulum, Slug, core_for_totals, write_urdf
 from slosh_pin.crosscheck import mjcf
 from slosh_pin.dynamics import Dynamics
 from slosh_pin.expint import ETD4, deviation_matrix
-from slosh_pin.fit import fit_time_constant
+from slosh_pin.fit import fit_history, fit_time_constant, precise_enough
+from slosh_pin.history import History
+from slosh_pin.timeconst import NUTATION_DEG, SIM_DURATION
+from slosh_pin.units import rpm_to_rad_s
 from slosh_pin.sweep import sweep
 
 from common import fmt_s, load, ring_urdf, table, time_interleaved
 
 TOL = 1e-3
+#: MuJoCo's shortest trial duration (s): 5, 10, 20, ... up to 600 s (its search, given the linear tau
+#: to compare with, is not counted in its time: an oracle no run of its own has)
+MJ_FIRST_S = 5.0
 MJ_STEPS = (0.032, 0.016, 0.008, 0.004, 0.002, 0.001, 0.0005, 0.00025)
 CM_Z = 0.7
 
@@ -101,6 +107,39 @@ def _mj_tau(sm, rpm, m, dt, duration) -> float:
         return fit_time_constant(h.t, h.nutation).tau_s
     except sp.SloshModelError:
         return math.nan
+
+
+def _as_history(sm, rpm, mh, steady) -> History:
+    """A MuJoCo run as a slosh_pin History (what the fits read), with the steady spin's energy and
+    |H| as its reference: slosh_pin's energy fit and stopping rule on MuJoCo's own state."""
+    n = len(mh.t)
+    empty = np.zeros((n, 0, 3))
+    return History(t=mh.t, nutation=mh.nutation, spin_rate=np.zeros(n), energy=mh.energy,
+                   momentum=mh.momentum, linear_momentum=mh.linear_momentum, joint_angles=empty,
+                   joint_rates=empty, q=mh.qpos, v=mh.qvel, spin_axis=np.array([0, 0, 1.0]), joint_names=(),
+                   model=sm.name, source="mujoco", w=rpm_to_rad_s(rpm), dt=mh.dt, integrator="mujoco rk4",
+                   steady_energy=float(steady.energy[0]),
+                   steady_momentum=float(np.linalg.norm(steady.momentum[0])))
+
+
+def mujoco_self_judged(sm, rpm, m, dt: float, slowest_decay: float) -> dict:
+    """MuJoCo RK4 at step dt judged by the same rule as slosh_pin's default: from NUTATION_DEG, the
+    shortest duration (5 s, doubling, up to 600 s) at which slosh_pin's energy fit of MuJoCo's own state
+    has two standard errors within 0.1% (the search is not counted; the time is that run and its fit)."""
+    steady = mjcf.simulate(sm, rpm, nutation_deg=0.0, duration=dt, dt=dt, mj_model=m)
+    stop = precise_enough(TOL, slowest_decay)
+
+    def run(duration):
+        h = _as_history(sm, rpm, mjcf.simulate(sm, rpm, nutation_deg=NUTATION_DEG, duration=duration, dt=dt,
+                                               mj_model=m), steady)
+        return h, fit_history(h, slowest_decay=slowest_decay)
+    d = MJ_FIRST_S
+    while True:
+        h, fit = run(d)
+        if stop(h) or d >= SIM_DURATION:
+            return {"dt_s": dt, "duration_s": d, "tau_s": fit.tau_s, "tau_err_s": fit.tau_err_s,
+                    "precise": bool(stop(h)), "call": lambda d=d: run(d)}
+        d = min(2 * d, SIM_DURATION)
 
 
 def mujoco_route(sm, rpm, m, ref: float, d0: float) -> dict | None:
@@ -174,40 +213,55 @@ def _run(workdir, quick: bool) -> dict:
         sim = sp.time_constant(sm, rpm, "simulate")
         fit, hist = sim.detail
         m = mjcf.compile_model(sm)
-        mj = mujoco_route(sm, rpm, m, lin.tau_s, max(40.0, math.ceil(hist.t[-1])))
+        mj = mujoco_route(sm, rpm, m, lin.tau_s, MJ_FIRST_S)
+        # MuJoCo's runs start from the neutral pose: its energy reference holds only where that is steady spin
+        judged = (None if lin.detail.equilibrium.deflected else
+                  mujoco_self_judged(sm, rpm, m, mj["dt_s"] if mj else MJ_STEPS[-1], lin.detail.slowest_decay))
         calls = {"slosh_pin": lambda sm=sm, rpm=rpm: sp.time_constant(sm, rpm, "simulate")}
+        if judged:
+            calls["mujoco_judged"] = judged.pop("call")
         if mj:
             calls["mujoco"] = lambda sm=sm, rpm=rpm, m=m, mj=mj: _mj_tau(sm, rpm, m, mj["dt_s"], mj["duration_s"])
         timing = time_interleaved(calls, repeats)
         t_sp = timing["slosh_pin"]["median"]
         t_mj = timing["mujoco"]["median"] if mj else math.nan
+        t_judged = timing["mujoco_judged"]["median"] if judged else math.nan
         err = sim.tau_s / lin.tau_s - 1
         out[kind] = {"rpm": rpm, "tau_linear_s": lin.tau_s, "tau_simulate_s": sim.tau_s,
                      "tau_err_s": sim.tau_err_s, "error": err, "integrator": hist.integrator,
-                     "simulated_s": float(hist.t[-1]), "mujoco": mj, "timing_s": timing,
-                     "ratio_mujoco_over_slosh_pin": t_mj / t_sp}
+                     "simulated_s": float(hist.t[-1]), "mujoco": mj, "mujoco_judged": judged,
+                     "timing_s": timing, "ratio_mujoco_over_slosh_pin": t_mj / t_sp,
+                     "ratio_judged_mujoco_over_slosh_pin": t_judged / t_sp}
+        judged_text = ("n/a (MuJoCo starts off the deflected steady spin)" if not judged else
+                       f"{judged['duration_s']:g} s{'' if judged['precise'] else ' (short of 0.1%)'}, "
+                       f"{(judged['tau_s'] / lin.tau_s - 1) * 100:+.3f}%")
         rows.append([kind, f"{rpm:g}", f"{lin.tau_s:.2f}",
                      f"{sim.tau_s:.2f} +/- {sim.tau_err_s:.2g} ({err * 100:+.3f}%)",
                      f"{hist.integrator}, {hist.t[-1]:.0f} s", fmt_s(t_sp),
                      (f"dt {mj['dt_s']:g} (stable {mj['largest_stable_dt_s']:g}), {mj['duration_s']:g} s"
-                      if mj else "not within 0.1%"), fmt_s(t_mj), f"{t_mj / t_sp:.1f}x"])
+                      if mj else "not within 0.1%"), fmt_s(t_mj), f"{t_mj / t_sp:.1f}x",
+                     judged_text, fmt_s(t_judged), f"{t_judged / t_sp:.1f}x"])
     ratios = {k: v["ratio_mujoco_over_slosh_pin"] for k, v in out.items()}
     within = all(abs(v["error"]) <= TOL for v in out.values())
     damped = out[list(kinds)[-1]]["ratio_mujoco_over_slosh_pin"]
+    judged = {k: v["ratio_judged_mujoco_over_slosh_pin"] for k, v in out.items()}
     targets = {"every simulated tau within 0.1% of linear": within,
-               "no slower than MuJoCo RK4 on every kind": all(r >= 1 for r in ratios.values()),
-               ">= 10x faster on the heavily damped kind": damped >= 10}
+               "no slower than MuJoCo RK4 (told the answer) on every kind": all(r >= 1 for r in ratios.values()),
+               "no slower than MuJoCo RK4 (same stop rule) on every kind": all(r >= 1 for r in judged.values()
+                                                                               if math.isfinite(r)),
+               ">= 10x faster on the heavily damped kind (told the answer)": damped >= 10}
     stages = stage_costs(workdir, repeats)
     sw = sweep_4x2(workdir)
     targets["one stage of a one-tank stack <= 5 us"] = stages["Dynamics.acceleration"] <= 5e-6
     targets["4 x 2 simulate sweep < 60 s on 2 workers"] = sw["wall_s"] < 60 and not sw["errors"]
     text = "\n".join([
         table(["stack", "rpm", "tau linear (s)", "slosh_pin simulate (s)", "slosh_pin run",
-               "slosh_pin time", "MuJoCo RK4 route", "MuJoCo time", "MuJoCo / slosh_pin"], rows),
+               "slosh_pin time", "MuJoCo RK4 route (told the answer)", "MuJoCo time", "MuJoCo / slosh_pin",
+               "MuJoCo, same stop rule", "its time", "MuJoCo / slosh_pin"], rows),
         "one right-hand side, one-tank stack (medians): " + ", ".join(
             f"{k} {fmt_s(v)} ({v / stages['pin.aba']:.1f}x pin.aba)" for k, v in stages.items()),
         f"4 x 2 simulate sweep (three-tank ring, damping 1-100 N m s/rad, 20/60 rpm), 2 workers: "
         f"{sw['wall_s']:.1f} s, {sw['points']} points, {len(sw['errors'])} failed",
         "targets: " + "; ".join(f"{k}: {'MET' if v else 'NOT MET'}" for k, v in targets.items())])
-    return {"kinds": out, "ratios": ratios, "stage_cost_s": stages, "sweep_4x2": sw, "targets": targets,
+    return {"kinds": out, "ratios": ratios, "judged_ratios": judged, "stage_cost_s": stages, "sweep_4x2": sw, "targets": targets,
             "text": text}
