@@ -14,8 +14,12 @@ The step is ETDRK4 of Cox & Matthews (J. Comput. Phys. 176 (2002) 430-455) in th
 Hochbruck & Ostermann ("Exponential integrators", Acta Numerica 19 (2010) 209-286, section 2.3): exact on
 the linear part, so the stiff pivot modes (c / I up to 1e4 1/s) are integrated exactly, L-stably, at
 any step; classical order 4 for fixed L (tests/test_integrator.py measures it). L only has to be near
-dF/dz for the steps to be large: a wrong L still converges (tested), so the simulation stays an
-independent check of the linear time constant. Error estimate: the embedded order-2 weights
+dF/dz for the steps to be large: a wrong L still converges (tested), so as the step (or rtol) goes
+to zero the simulation is an independent check of the linear time constant. At the default rtol it is
+not fully one: an independent review perturbed L by 0.1% at random on a stiff stack and moved the
+simulated tau by up to 6%, an integration error its error bar does not count; with the true L (the
+default) the spurious growth is < 0.05% of 1/tau (tests/test_stiff.py). Non-stiff stacks use rk8,
+which takes nothing from L. Error estimate: the embedded order-2 weights
 (phi1 - 2 phi2, phi2, phi2, 0) on the same stages (sum b = phi1, sum b c = phi2), so
 err = h (phi2 - 4 phi3)(N_a + N_b - N_0 - N_c), O(h^3): the error of the lower-order solution, a
 safe bound on the 4th-order one. (An order-3 companion with a fifth stage at the new point exists, but

@@ -226,6 +226,23 @@ def _line(t: np.ndarray, y: np.ndarray) -> tuple[float, np.ndarray]:
     return float(rate), resid
 
 
+def slow_transient_gain(slowest_decay: float, rate: float, lag: float) -> float:
+    """How much larger than the window-half difference the bias of a transient decaying at the
+    slowest damped mode's rate can be (>= 1).
+
+    A transient's share of Q decays relative to the nutation at g = 2 (slowest_decay + rate); its slope
+    bias falls by exp(-g lag) from the whole window to its second half, ``lag`` s later, so the whole
+    window's bias is the measured difference over 1 - exp(-g lag): about 1 for transients of a few
+    seconds, 1 / (g lag) for one that barely decays in the window (a lightly damped tank); inf when
+    g <= 0 (the transient outlives the nutation: no window can separate them)."""
+    if not math.isfinite(slowest_decay):
+        return 1.0
+    g = 2.0 * (slowest_decay + rate)
+    if g <= 0:
+        return math.inf
+    return 1.0 / -math.expm1(-g * lag)
+
+
 def transient_error(t: np.ndarray, y: np.ndarray, t_start: float, t_end: float, rate: float,
                     intercept: float, slowest_decay: float) -> float:
     """Bound (1/s) on the slope error a start-up transient still decaying in the window leaves.
@@ -275,6 +292,7 @@ def fit_energy(t: np.ndarray, q_dev: np.ndarray, nutation: np.ndarray, t_start: 
     err_block, nb = block_error(ts, ts, ys, False) if sel.sum() >= ENERGY_MIN_SAMPLES else (math.inf, 0)
     late = ts >= 0.5 * (ts[0] + ts[-1])
     conv = abs(rate - _line(ts[late], ys[late])[0]) if late.sum() >= 5 else math.inf
+    conv *= slow_transient_gain(slowest_decay, rate, 0.5 * (ts[-1] - ts[0]))
     parts = [err_block, conv, transient_error(t, y_all, float(t_start), float(t_end), rate, intercept,
                                               slowest_decay)]
     small, amp = rate, 0.0

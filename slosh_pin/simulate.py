@@ -39,8 +39,8 @@ STIFF_RATIO = 10.0
 #: energy and momentum of undamped runs stay within 1e-8 over 1000 s (tests/test_conservation.py).
 DEFAULT_RTOL = 1e-4
 
-#: etd4 holds each step's error below rtol times the deviation from steady spin plus ATOL_FRACTION rtol
-#: times the steady-spin state (|v_eq|): the deviation keeps the growth rate right, the absolute part
+#: etd4 and adaptive rk8 hold each step's error below rtol times the deviation from steady spin plus
+#: ATOL_FRACTION rtol times the steady-spin state (|v_eq|): the deviation keeps the growth rate right, the absolute part
 #: keeps energy and momentum within the health tolerances of long runs with large nutation.
 ATOL_FRACTION = 1e-4
 
@@ -194,7 +194,7 @@ def simulate(sm: SloshModel, rpm: float = 60.0, nutation_deg: float = 1.0, durat
              dt: float | None = None, integrator: str = "auto", samples_per_spin: float = 8.0,
              stop_growth: float | None = 10.0, progress: bool = False,
              q0: np.ndarray | None = None, v0: np.ndarray | None = None, rtol: float | None = None,
-             stop=None) -> History:
+             stop=None, start: str = "rate") -> History:
     """Simulate ``duration`` s of free spin from a ``nutation_deg`` initial nutation at ``rpm``.
 
     dt: a fixed integrator step (s); default: rk8 at :func:`default_step`, or on a stiff stack
@@ -206,7 +206,8 @@ def simulate(sm: SloshModel, rpm: float = 60.0, nutation_deg: float = 1.0, durat
     stop: a callable (History of the samples so far, arrays viewed not copied) -> bool, asked every
     few percent of the run: True ends it (the time-constant fit's precision rule,
     :func:`slosh_pin.fit.precise_enough`). q0, v0: start from this state
-    instead. progress: a progress bar (off a terminal, a line every few seconds:
+    instead; start: without them, "rate" (the paper's transverse rate on steady spin) or "mode" (on
+    the linearisation's nutation mode, :data:`STARTS`). progress: a progress bar (off a terminal, a line every few seconds:
     :mod:`slosh_pin.progress`).
 
     The run starts from steady spin about the relative equilibrium (:mod:`slosh_pin.equilibrium`: the
@@ -216,7 +217,7 @@ def simulate(sm: SloshModel, rpm: float = 60.0, nutation_deg: float = 1.0, durat
     """
     return simulate_spin(SteadySpin.from_rpm(sm, rpm), nutation_deg=nutation_deg, duration=duration, dt=dt,
                          integrator=integrator, samples_per_spin=samples_per_spin, stop_growth=stop_growth,
-                         progress=progress, q0=q0, v0=v0, rtol=rtol, stop=stop)
+                         progress=progress, q0=q0, v0=v0, rtol=rtol, stop=stop, start=start)
 
 
 def stiffness_ratio(lin, w: float) -> float:
@@ -253,7 +254,13 @@ def _check_options(sm, duration, integrator, samples_per_spin, stop_growth, rtol
         raise SloshModelError(f"{sm.source}: rtol={rtol!r}: rk4 has no error estimate (fixed dt only)")
 
 
-def _start(spin: SteadySpin, nutation_deg: float, need_lin: bool, q0, v0):
+#: How a run starts when no (q0, v0) is given: "rate" (the paper's: steady spin plus a transverse rate
+#: on the rigid stack) or "mode" (steady spin displaced along the linearisation's nutation mode,
+#: :meth:`slosh_pin.steady.SteadySpin.mode_state`: the slosh modes are not rung).
+STARTS = ("rate", "mode")
+
+
+def _start(spin: SteadySpin, nutation_deg: float, need_lin: bool, q0, v0, start: str = "rate"):
     """(linearisation or None, equilibrium, q0, v0): steady spin about the relative equilibrium the
     linearisation settles on (the neutral pose unless a slosh body is pulled out of it or tips over
     from it: slosh_pin.equilibrium), with the spin axis of that pose, or the given start state. A slosh
@@ -269,6 +276,8 @@ def _start(spin: SteadySpin, nutation_deg: float, need_lin: bool, q0, v0):
         lin = None
     eq = spin.equilibrium
     if q0 is None or v0 is None:
+        if start == "mode" and lin is not None:
+            return (lin, eq, *spin.mode_state(nutation_deg))
         return (lin, eq, *eq.initial_state(sm, nutation_deg))
     q0 = _check_start(sm, "q0", q0, sm.model.nq)
     v0 = _check_start(sm, "v0", v0, sm.model.nv)
@@ -283,13 +292,15 @@ def simulate_spin(spin: SteadySpin, nutation_deg: float = 1.0, duration: float =
                   dt: float | None = None, integrator: str = "auto", samples_per_spin: float = 8.0,
                   stop_growth: float | None = 10.0, progress: bool = False,
                   q0: np.ndarray | None = None, v0: np.ndarray | None = None, rtol: float | None = None,
-                  stop=None) -> History:
+                  stop=None, start: str = "rate") -> History:
     """:func:`simulate` of a :class:`~slosh_pin.steady.SteadySpin` (its equilibrium and linearisation
-    are reused, not rebuilt)."""
+    are reused, not rebuilt); ``start``: one of :data:`STARTS` (without q0, v0)."""
     sm, w = spin.sm, spin.w
     _check_options(sm, duration, integrator, samples_per_spin, stop_growth, rtol)
+    if start not in STARTS:
+        raise SloshModelError(f"{sm.source}: start={start!r}: choose one of {', '.join(STARTS)}")
     q0_given = q0 if (q0 is not None and v0 is not None) else None
-    lin, eq, q0, v0 = _start(spin, nutation_deg, dt is None, q0, v0)
+    lin, eq, q0, v0 = _start(spin, nutation_deg, dt is None, q0, v0, start)
     name = choose_integrator(integrator, lin, w, dt, rtol)
     if name == "etd4" and lin is None:
         raise SloshModelError(f"{sm.source}: integrator='etd4' needs the steady-spin linearisation, which "
@@ -341,7 +352,7 @@ def _stepper(spin: SteadySpin, name, lin, eq, dt, rtol, duration, sample):
         fixed = RKMK(model, dyn.acceleration, h, tableau(name), LieChart(model))
         return (lambda q, v, h: (*fixed.step(q, v), 0.0)), clock, h
     tol = Tolerance(rtol or DEFAULT_RTOL, model.nv, w, float(np.linalg.norm(eq.v)),
-                    ATOL_FRACTION * (rtol or DEFAULT_RTOL) if name == "etd4" else 0.0)
+                    ATOL_FRACTION * (rtol or DEFAULT_RTOL))
     if name == "etd4":
         etd = ETD4(model, dyn.acceleration, eq.q, eq.v, deviation_matrix(lin.a, eq.v[:6]))
         clock = StepLadder(sample, duration, etd.order, ETD_HIGHEST)
@@ -353,7 +364,9 @@ def _stepper(spin: SteadySpin, name, lin, eq, dt, rtol, duration, sample):
     clock.start(h0)
 
     def step(q, v, h):
-        dev = tol.size(v)  # rk8: relative to the whole state (its errors are not confined to the deviation)
+        # relative to the rates' deviation from steady spin, as etd4's (the growth rate lives there;
+        # steady spin itself is integrated exactly), plus the absolute floor
+        dev = tol.size(v - eq.v)
         return rk.step(q, v, h, lambda e: tol.ratio(e, dev))
     return step, clock, h0
 

@@ -100,7 +100,7 @@ def initial_state(sm: SloshModel, *, w: float, nutation_deg: float = 1.0,
     """(q, v): stack at rest pose, spinning at ``w`` rad/s, with a transverse rate giving an initial
     nutation of ``nutation_deg`` degrees: tan(theta) = I_t w_t / (I_s w)."""
     axes = axes or stack_axes(sm)
-    if not 0 <= nutation_deg < 90:
+    if not (isinstance(nutation_deg, (int, float)) and 0 <= nutation_deg < 90):
         raise SloshModelError(f"{sm.source}: nutation_deg={nutation_deg!r}: must be in [0, 90) degrees")
     i_t = float(axes.transverse @ axes.inertia @ axes.transverse)
     w_t = axes.i_spin * w * math.tan(math.radians(nutation_deg)) / i_t

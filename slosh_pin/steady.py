@@ -17,12 +17,13 @@ import math
 from functools import cached_property
 
 import numpy as np
+import pinocchio as pin
 
 from .dynamics import Dynamics
 from .equilibrium import RelativeEquilibrium, relative_equilibrium
 from .errors import SloshModelError
 from .linear import LinearResult, refuse_unstable_spin, settle
-from .spin import StackAxes, check_stable_spin, stack_axes
+from .spin import StackAxes, check_stable_spin, nutation_angle, stack_axes
 from .units import check_rpm, rad_s_to_rpm
 from .urdf import SloshModel
 
@@ -40,6 +41,11 @@ class _Outcome:
         if self.error is not None:
             raise self.error
         return self.value
+
+
+#: The mode start's momentum check (:meth:`SteadySpin.mode_state`): |H| may move by this many theta^2
+#: of itself (a nutation mode moves it by ~theta^2 / 2 at most; 3% of a neutral mode at 0.05 deg: 40x this).
+MODE_MOMENTUM_TOL = 2.0
 
 
 class SteadySpin:
@@ -113,3 +119,55 @@ class SteadySpin:
     def initial_state(self, nutation_deg: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
         """(q, v): the equilibrium pose spinning at w with ``nutation_deg`` of nutation."""
         return self.equilibrium.initial_state(self.sm, nutation_deg)
+
+    def mode_state(self, nutation_deg: float) -> tuple[np.ndarray, np.ndarray]:
+        """(q, v): steady spin displaced along the linearisation's nutation mode (the real part of its
+        eigenvector, phased so its largest entry is real) by ``nutation_deg`` of nutation: a start
+        that excites the nutation alone, to first order, where :meth:`initial_state` (a transverse
+        rate on the rigid stack, the paper's start) also rings the slosh modes. What the run then
+        measures is the nonlinear dynamics' own growth: content of other damped modes in a wrong
+        eigenvector only adds a transient (the fit's error terms see it); content along a neutral
+        direction (the spin rate, the CM's drift) would leave a permanent offset in the energy fit's
+        Q, so a start that moves |H| or the CM's momentum at first order is refused for the paper's
+        (:meth:`_keeps_momentum`)."""
+        if not (isinstance(nutation_deg, (int, float)) and 0 < nutation_deg < 90):
+            raise SloshModelError(f"{self.sm.source}: nutation_deg={nutation_deg!r}: must be in (0, 90) degrees")
+        lin, eq, nv = self.linearize(refuse_unstable=False), self.equilibrium, self.sm.model.nv
+        x = lin.eigenvectors[:, lin.mode]
+        k = int(np.argmax(np.abs(x)))
+        x = (x * np.conj(x[k]) / abs(x[k])).real
+
+        def state(c: float) -> tuple[np.ndarray, np.ndarray]:
+            du = np.concatenate((np.zeros(6), c * x[nv:]))
+            return pin.integrate(self.sm.model, eq.q, du), eq.v + c * x[:nv]
+
+        def angle(c: float) -> float:
+            q, v = state(c)
+            h = self.dynamics.momentum(q, v)[1]
+            return nutation_angle(self.dynamics.base_rotation(q).T @ h, eq.axes.spin)
+        target = math.radians(nutation_deg)
+        c = 1e-3 * np.linalg.norm(eq.v) / max(np.linalg.norm(x), 1e-300)
+        for _ in range(3):  # theta is linear in c to O(c^2): rescale until it is the target
+            c *= target / max(angle(c), 1e-300)
+        q, v = state(c)
+        if not self._keeps_momentum(q, v, target):
+            return self.initial_state(nutation_deg)
+        return q, v
+
+    def _keeps_momentum(self, q: np.ndarray, v: np.ndarray, theta: float) -> bool:
+        """A true nutation mode moves |H| only at second order in theta and the CM not at all; a start
+        that moves either at first order carries content along the neutral directions (the spin rate,
+        the CM's drift), which would leave a permanent offset in the energy fit's Q: then the run
+        takes the paper's start instead. Bounds: |H| within MODE_MOMENTUM_TOL theta^2 of steady spin's,
+        the CM's momentum within that fraction of |H| per unit length of the stack."""
+        p, h = self.dynamics.momentum(q, v)
+        p0, h0 = self.dynamics.momentum(self.equilibrium.q, self.equilibrium.v)
+        hs = float(np.linalg.norm(h0))
+        tol = MODE_MOMENTUM_TOL * theta * theta
+        return (abs(float(np.linalg.norm(h)) - hs) <= tol * hs
+                and float(np.linalg.norm(p - p0)) * self.axes_length <= tol * hs)
+
+    @cached_property
+    def axes_length(self) -> float:
+        """A length of the stack (m): sqrt(trace(I) / mass), for comparing linear with angular momentum."""
+        return math.sqrt(float(np.trace(self.axes.inertia)) / max(self.axes.mass, 1e-300))

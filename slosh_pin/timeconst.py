@@ -15,7 +15,7 @@ import numpy as np
 from .errors import SloshModelError
 from .fit import STOP_SIGMAS, fit_history, precise_enough
 from .history import History
-from .simulate import simulate_spin
+from .simulate import DEFAULT_RTOL, simulate_spin
 from .spin import check_stable_spin
 from .steady import SteadySpin
 from .urdf import SloshModel
@@ -36,9 +36,13 @@ PRECISION = 1e-3
 #: slosh_pin.fit.AMPLITUDE_ALLOWANCE), 400x less at 0.05 deg. The energy fit's precision does not suffer
 #: from a small start: its ripple is relative.
 NUTATION_DEG = 0.05
+#: How a default time-constant run starts: "mode", on the linearisation's nutation mode (the slosh modes
+#: not rung, so no start-up transient to wait out: a lightly damped tank's would last minutes), or
+#: "rate", the paper's transverse rate on the rigid stack (:data:`slosh_pin.simulate.STARTS`).
+START = "mode"
 #: Options only method="simulate" reads (a linear time constant refuses them rather than ignore them).
 SIMULATE_ONLY = ("nutation_deg", "duration", "precision", "dt", "integrator", "rtol", "samples_per_spin",
-                 "stop_growth", "q0", "v0")
+                 "stop_growth", "q0", "v0", "start")
 
 
 @dataclass(frozen=True)
@@ -81,8 +85,9 @@ def time_constant(sm: SloshModel, rpm: float = 60.0, method: str = "linear", **s
     For "simulate": ``nutation_deg`` initial nutation (default :data:`NUTATION_DEG`), ``duration`` s
     (default: stop once the fit has two standard errors of 1/tau within ``precision`` of it, default
     :data:`PRECISION`, within :data:`SIM_DURATION`), other options passed to
-    :func:`slosh_pin.simulate.simulate` (dt, integrator: default :func:`fit_integrator`, rtol,
-    stop_growth, progress); the fit is the energy fit of :func:`slosh_pin.fit.fit_history`. "linear" refuses those options (:data:`SIMULATE_ONLY`).
+    :func:`slosh_pin.simulate.simulate` (dt, integrator: "auto" picks etd4 on stiff stacks, rk8
+    elsewhere, rtol, stop_growth, progress, start: default :data:`START`); the fit is the energy fit of
+    :func:`slosh_pin.fit.fit_history`. "linear" refuses those options (:data:`SIMULATE_ONLY`).
 
     Both methods work about the relative equilibrium :func:`slosh_pin.linear.linearize` settles on
     (docs/stability.md) and both refuse, with a SloshModelError, what has no nutation time
@@ -121,24 +126,17 @@ def time_constant_at(spin: SteadySpin, method: str = "linear", nutation_deg: flo
     if precision is not None and not 0 < precision < 1:
         raise SloshModelError(f"{spin.sm.source}: precision={precision!r}: must be in (0, 1)")
     stop = precise_enough(precision or PRECISION, lin.slowest_decay) if duration is None else None
-    if sim_options.get("integrator", "auto") == "auto" and sim_options.get("dt") is None:
-        sim_options["integrator"] = fit_integrator(lin)
-    hist = simulate_spin(spin, nutation_deg=NUTATION_DEG if nutation_deg is None else nutation_deg,
+    nutation = NUTATION_DEG if nutation_deg is None else nutation_deg
+    sim_options.setdefault("start", START)
+    if sim_options.get("dt") is None and sim_options.get("rtol") is None:
+        # error-controlled steps: etd4 on a stiff stack, adaptive rk8 (nothing taken from L) elsewhere
+        sim_options["rtol"] = DEFAULT_RTOL
+    hist = simulate_spin(spin, nutation_deg=nutation,
                          duration=SIM_DURATION if duration is None else duration, stop=stop, **sim_options)
     fit = fit_history(hist, slowest_decay=lin.slowest_decay)
     short = precision_shortfall(fit, hist, precision or PRECISION) if stop is not None else ""
     return TimeConstant("simulate", spin.rpm, fit.tau_s, nutation_frequency(hist), (fit, hist),
                         fit.tau_err_s, fit.ripple, short)
-
-
-def fit_integrator(lin) -> str:
-    """The scheme of a default simulate-and-fit run: etd4 (error-controlled, exponential about steady
-    spin) whenever steady spin is stable but for the nutation, else rk8 (:data:`slosh_pin.simulate.
-    INTEGRATORS`). Unlike a plain :func:`~slosh_pin.simulate.simulate`, which keeps rk8 on non-stiff
-    stacks for its energy conservation over thousands of seconds, a fit needs tens of seconds near
-    steady spin, where etd4 is 2-3x cheaper per simulated second on every stack measured
-    (benchmarks/bench_stacks.py) and its error control keeps the growth rate (tests/test_fit.py)."""
-    return "etd4" if lin is not None and not lin.unstable_modes.size else "rk8"
 
 
 def precision_shortfall(fit, hist: History, precision: float) -> str:

@@ -121,10 +121,10 @@ def test_a_wrong_linear_part_costs_steps_not_accuracy(triana_pendulum, monkeypat
     control still brings the run's tau within its error of the linear one (the remainder F - L z
     carries the difference), so the simulated tau checks linear instead of echoing it."""
     lin = sp.time_constant(triana_pendulum, 60.0)
-    right = sp.time_constant(triana_pendulum, 60.0, "simulate")
+    right = sp.time_constant(triana_pendulum, 60.0, "simulate", integrator="etd4")
     real = SIM.deviation_matrix
     monkeypatch.setattr(SIM, "deviation_matrix", lambda a, xi: 0.8 * real(a, xi))
-    wrong = sp.time_constant(triana_pendulum, 60.0, "simulate")
+    wrong = sp.time_constant(triana_pendulum, 60.0, "simulate", integrator="etd4")
     assert wrong.detail[1].integrator == "etd4"
     assert abs(wrong.tau_s - lin.tau_s) <= 2 * wrong.tau_err_s, (wrong.tau_s, wrong.tau_err_s)
     assert abs(wrong.tau_s - right.tau_s) <= 2 * math.hypot(wrong.tau_err_s, right.tau_err_s)
@@ -161,12 +161,34 @@ def test_a_slow_slosh_transient_is_in_the_error(tmp_path):
     sm = sp.load(str(path))
     lin = sp.linearize(sm, 30.0)
     assert lin.tau_s < 0 and lin.slowest_decay < 20 * abs(1 / lin.tau_s)
-    sim = sp.time_constant(sm, 30.0, "simulate")
+    sim = sp.time_constant(sm, 30.0, "simulate", start="rate")  # the paper's start rings the slosh
     fit, hist = sim.detail
     assert abs(sim.tau_s - lin.tau_s) <= 2 * sim.tau_err_s, (sim.tau_s, sim.tau_err_s, lin.tau_s)
     assert sim.warning and "two standard errors" in sim.warning
     blind = fit_history(hist, t_end=hist.t[len(hist.t) // 8])  # an early window without the term
     assert abs(blind.tau_s - lin.tau_s) > 2 * blind.tau_err_s, (blind.tau_s, blind.tau_err_s)
+    # the default start, on the nutation mode, rings no slosh: the same stack is right, and says so
+    default = sp.time_constant(sm, 30.0, "simulate")
+    assert default.warning == "" and abs(default.tau_s / lin.tau_s - 1) < PRECISION
+    assert abs(default.tau_s - lin.tau_s) <= 2 * default.tau_err_s
+
+
+def test_the_mode_start_rings_no_slosh(generated):
+    """Three unequal tanks: from the paper's start (a transverse rate on the rigid stack) the slosh
+    modes ring and a 15 s run's fit is 5e-4 off; started on the nutation mode the same run is 20x
+    closer. Both starts agree within their errors over a longer run: the run measures the dynamics,
+    the start only decides how long it must wait."""
+    sm, rpm = generated["three_tanks_poi"]
+    lin = sp.linearize(sm, rpm)
+    short, long = {}, {}
+    for start in ("rate", "mode"):
+        h = sp.simulate(sm, rpm, nutation_deg=0.05, duration=60.0, stop_growth=None, integrator="etd4",
+                        start=start)
+        short[start] = abs(fit_history(h, t_end=15.0).tau_s / lin.tau_s - 1)
+        long[start] = fit_history(h)
+    assert short["mode"] < short["rate"] / 5 and short["mode"] < 1e-4, short
+    a, b = long["rate"], long["mode"]
+    assert abs(a.tau_s - b.tau_s) <= 2 * math.hypot(a.tau_err_s, b.tau_err_s)
 
 
 def test_a_history_file_keeps_the_reference_and_an_old_one_loads(triana_slug, tmp_path):
@@ -182,3 +204,40 @@ def test_a_history_file_keeps_the_reference_and_an_old_one_loads(triana_slug, tm
     np.savez_compressed(tmp_path / "old.npz", **old)
     legacy = History.load(tmp_path / "old.npz")
     assert math.isnan(legacy.steady_energy) and fit_history(legacy).observable == "angle"
+
+
+@pytest.mark.parametrize("start", ["mode", "rate"])
+def test_a_nutation_that_is_not_a_number_is_one_line(triana_slug, start):
+    with pytest.raises(sp.SloshModelError, match=r"nutation_deg='x': must be in"):
+        sp.time_constant(triana_slug, 60.0, "simulate", nutation_deg="x", start=start)
+
+
+def test_a_mode_start_that_moves_the_momentum_is_not_taken(triana_pendulum):
+    """(Found by review.) The nutation mode moves |H| by theta^2 / 2 of itself (second order); a start
+    vector with content along a neutral direction (here 3% of a spin-rate change) moves it at first
+    order and would leave a permanent offset in Q: such a start is refused for the paper's."""
+    from slosh_pin.steady import SteadySpin
+    spin = SteadySpin.from_rpm(triana_pendulum, 60.0)
+    q, v = spin.mode_state(0.05)
+    h0 = np.linalg.norm(spin.dynamics.momentum(spin.equilibrium.q, spin.equilibrium.v)[1])
+    h = np.linalg.norm(spin.dynamics.momentum(q, v)[1])
+    assert abs(h / h0 - 1) == pytest.approx(0.5 * math.radians(0.05) ** 2, rel=0.02)
+    lin = spin.linearize(refuse_unstable=False)
+    x = lin.eigenvectors[:, lin.mode]
+    nv = triana_pendulum.model.nv
+    x[:nv] += 0.03 * np.linalg.norm(x) * spin.equilibrium.v / np.linalg.norm(spin.equilibrium.v)
+    q_bad, v_bad = spin.mode_state(0.05)
+    q_rate, v_rate = spin.initial_state(0.05)
+    assert np.array_equal(q_bad, q_rate) and np.array_equal(v_bad, v_rate)
+
+
+def test_the_default_on_a_non_stiff_stack_takes_nothing_from_the_state_matrix(triana_pendulum, monkeypatch):
+    """(Found by review: etd4 at the default rtol moves with errors in L.) A non-stiff stack's default
+    run is adaptive rk8, which integrates the dynamics alone: corrupting the matrix etd4 would use
+    changes nothing, bit for bit; only the start comes from the linearisation (see the mode tests)."""
+    before = sp.time_constant(triana_pendulum, 60.0, "simulate")
+    assert before.detail[1].integrator == "rk8"
+    real = SIM.deviation_matrix
+    monkeypatch.setattr(SIM, "deviation_matrix", lambda a, xi: 0.5 * real(a, xi))
+    after = sp.time_constant(triana_pendulum, 60.0, "simulate")
+    assert after.tau_s == before.tau_s and after.tau_err_s == before.tau_err_s

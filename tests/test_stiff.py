@@ -147,9 +147,10 @@ def test_samples_land_on_the_grid(stiff_stack):
 
 
 def test_adaptive_rk8_matches_fixed(triana_pendulum):
-    """rk8 with rtol= (DOP853's own estimators) against the default fixed step: same tau to 1e-6."""
+    """rk8 with rtol= (DOP853's own estimators, against the deviation from steady spin) against the
+    default fixed step: same tau to 1e-6, in steps over twice as long."""
     opts = dict(duration=100.0, stop_growth=None)
-    a = sp.simulate(triana_pendulum, 60, integrator="rk8", rtol=1e-10, **opts)
+    a = sp.simulate(triana_pendulum, 60, integrator="rk8", rtol=1e-8, **opts)
     b = sp.simulate(triana_pendulum, 60, **opts)
     assert a.dt > 2 * b.dt
     assert _rate(a) == pytest.approx(_rate(b), rel=1e-6)

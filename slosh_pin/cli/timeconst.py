@@ -8,7 +8,8 @@ import sys
 from ..errors import SloshModelError, number
 from ..sensitivity import EXACT, sensitivities
 from ..steady import SteadySpin
-from ..timeconst import PRECISION, SIM_DURATION, time_constants
+from ..simulate import STARTS
+from ..timeconst import PRECISION, SIM_DURATION, START, time_constants
 from .common import UNITS, UsageError, add_model_options, model_from_args
 
 #: Angles (deg) below this print as 0: rounding residue of an equilibrium search, not a deflection.
@@ -33,6 +34,9 @@ def register(sub) -> None:
     t.add_argument("--rtol", type=number, default=None,
                    help="simulate: relative tolerance of the error-controlled step (default: the "
                         "integrator's own, see docs/performance.md)")
+    t.add_argument("--start", choices=STARTS, default=None,
+                   help=f"simulate: how the run starts: on the linearisation's nutation mode, or the paper's "
+                        f"transverse rate on the rigid stack (default: {START})")
     t.add_argument("--quiet", action="store_true",
                    help="no progress output on stderr (by default a long simulation reports progress: a "
                         "bar on a terminal, a line every few seconds otherwise)")
@@ -51,7 +55,8 @@ def shown_deg(x: float) -> float:
 
 def _simulate_options(args) -> dict:
     """The simulation's options from the command line; those given with --method linear are refused."""
-    given = {"--duration": args.duration, "--precision": args.precision, "--rtol": args.rtol}
+    given = {"--duration": args.duration, "--precision": args.precision, "--rtol": args.rtol,
+             "--start": args.start}
     if args.method == "linear":
         used = [k for k, v in given.items() if v is not None]
         if used:
@@ -62,7 +67,7 @@ def _simulate_options(args) -> dict:
         raise UsageError("timeconst: --precision stops a run early; with --duration the run is as long as "
                          "asked: give one of them")
     opts = {"nutation_deg": args.nutation_deg, "duration": args.duration, "precision": args.precision,
-            "rtol": args.rtol}
+            "rtol": args.rtol, "start": args.start}
     opts = {k: v for k, v in opts.items() if v is not None}
     opts["progress"] = not (args.quiet or args.json)
     return opts
@@ -147,7 +152,8 @@ def as_json(args, sm, res, deflection: dict, warning: str = "") -> dict:
     if sim is not None:  # what the simulation ran with, and for how long
         fit, hist = sim.detail
         options.update({"precision": (args.precision or PRECISION) if args.duration is None else None,
-                        "rtol": args.rtol, "simulated_s": float(hist.t[-1]), "integrator": hist.integrator,
+                        "rtol": args.rtol, "start": args.start or START,
+                        "simulated_s": float(hist.t[-1]), "integrator": hist.integrator,
                         "fitted": fit.observable, "fit_window_s": [fit.t_start, fit.t_end]})
     joints = {j.name: {"kind": j.kind, "spring": j.spring, "stiffness": list(j.stiffness),
                        "damping": list(j.damping)}
