@@ -25,7 +25,7 @@ from ..tank import fill_fraction, slug_inertia
 from ..timeconst import SIM_DURATION, time_constant
 from ..units import rpm_to_rad_s
 
-#: Fig. 4's long pendulum run (s): long enough to show the growth, beyond the tables' 600 s fit.
+#: Fig. 4's long pendulum run (s): long enough to show the growth, beyond its first 600 s fit.
 FIG4_PENDULUM_S = 1500.0
 #: Fig. 4's initial nutation (deg): the growth drawn as the paper's figure shows it.
 FIG4_NUTATION_DEG = 1.0
@@ -98,8 +98,8 @@ def fig4(cx: Context) -> dict:
     """Nutation growth, slug vs pendulum, as the paper draws it: runs from FIG4_NUTATION_DEG fitted
     the paper's way (a line through log of the nutation angle): the slug until its nutation has grown
     10x, the pendulum for FIG4_PENDULUM_S, fitted over its first SIM_DURATION s and over all of it.
-    (The tables' simulate column is the default run instead: 0.1 deg, stopped by its energy fit's
-    precision after a few seconds, too short to show the growth.)"""
+    (The tables' simulate column is the default run instead: 0.05 deg on the nutation mode, stopped
+    by its energy fit's precision after a few seconds, too short to show the growth.)"""
     slug = simulate(cx.slug, 60, nutation_deg=FIG4_NUTATION_DEG, duration=SIM_DURATION, progress=cx.progress)
     long = simulate(cx.pend, 60, nutation_deg=FIG4_NUTATION_DEG, duration=FIG4_PENDULUM_S, stop_growth=None,
                     progress=cx.progress)

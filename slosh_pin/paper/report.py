@@ -18,6 +18,7 @@ import numpy as np
 import pinocchio as pin
 
 from .. import stacks
+from ..timeconst import NUTATION_DEG
 from .compute import NOMINAL, SLUG_RATE, SWIRL_LOCKED
 
 PAPER = {
@@ -132,8 +133,9 @@ def _triana(res: dict) -> list[str]:
     return ["## Triana at 60 rpm (Fig. 4)", "",
             *_table(["case", "paper (s)", "slosh_pin linear", "diff", "slosh_pin simulate", "diff"], rows), "",
             "The fits drawn in Fig. 4:", "", *_table(["run", "fit window (s)", "tau (s)"], fits), "",
-            "The simulate column above is the default run: 0.1 deg of nutation, its energy nutation fitted "
-            "and the run stopped once two standard errors are within 0.1% (a few seconds). Fig. 4 draws runs "
+            f"The simulate column above is the default run: started on the nutation mode at {NUTATION_DEG:g} deg, "
+            "its energy nutation fitted and the run stopped once two standard errors are within 0.1% (a few "
+            "seconds). Fig. 4 draws runs "
             "from 1 deg fitted the paper's way, a line through log of the nutation angle; at 1 deg the "
             "growth rate carries a finite-amplitude part, O(theta^2) (docs, \"Validation\"). The longer window "
             f"gives a longer tau ({f4['pendulum_long']:.2f} s against {f4['pendulum']:.2f} s): the pivot's "
