@@ -67,6 +67,10 @@ def pivots_of(sm: SloshModel) -> Pivots:
                   [int(i) for i in iv] == list(range(6, 6 + 3 * len(iv), 3)), scalars)
 
 
+#: The stiffness of a joint without a spring (N m/rad per axis), as the plain-float path stores it.
+UNSPRUNG = (0.0, 0.0, 0.0)
+
+
 def joint_torque3(x: float, y: float, z: float, w: float, r0: float, r1: float, r2: float,
                   kx: float, ky: float, kz: float, cx: float, cy: float, cz: float) -> tuple[float, float, float]:
     """One joint's rotation-vector spring plus damper torque -Jlog^T K theta - C omega (N m) from its
@@ -116,7 +120,10 @@ def pivot_torque(pv: Pivots, q: np.ndarray, v: np.ndarray, nv: int, out: np.ndar
         if pv.packed and nv == 6 + 3 * pv.n:
             rows = []
             for iq, iv, k, c in pv.scalars:
-                rows += joint_torque3(*qs[iq:iq + 4], *vs[iv:iv + 3], *k, *c)
+                if k == UNSPRUNG:  # a slug: the damper alone (its rotation needs no logarithm)
+                    rows += (-c[0] * vs[iv], -c[1] * vs[iv + 1], -c[2] * vs[iv + 2])
+                else:
+                    rows += joint_torque3(*qs[iq:iq + 4], *vs[iv:iv + 3], *k, *c)
             tau[6:] = rows
             return tau
         for iq, iv, k, c in pv.scalars:
