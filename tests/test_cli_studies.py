@@ -57,6 +57,9 @@ def test_tied_grid_sweep_writes_a_tidy_table(three, tmp_path, capsys):
     (("--vary", "tank_*.damping=1,2"), "no slosh joint matches 'tank_\\*' \\(slosh joints: pivot_px, pivot_mx"),
     (("--vary", "rpm=50:70:101", "--vary", "pivot_*.damping=1:9:100", "--max-points", "1000"),
      "10,100 points is beyond the limit of 1,000 .*h at"),
+    (("--vary", "rpm=50,60", "--precision", "1e-3"), "--precision only applies to --method simulate"),
+    (("--vary", "rpm=50,60", "--duration", "5", "--start", "rate"), "--duration, --start only apply to"),
+    (("--vary", "rpm=50,60", "--method", "simulate", "--duration", "5", "--precision", "1e-3"), "give one of them"),
 ])
 def test_sweep_refusals(three, tmp_path, capsys, args, expect):
     rc, out, err = cli(capsys, "sweep", three, *args, "--out", tmp_path / "o")
@@ -112,3 +115,23 @@ def test_sigterm_stops_a_sweep_and_leaves_nothing(tmp_path):
     time.sleep(1)
     assert children and not [c for c in children if os.path.exists(f"/proc/{c}") and
                              "State:\tZ" not in open(f"/proc/{c}/status").read()]
+
+
+def test_sweep_and_worst_take_the_fit_options(three, tmp_path, capsys):
+    """--precision, --rtol and --start reach every simulated point: a looser precision stops each run
+    sooner (two standard errors within it), and worst refuses them with --method linear."""
+    rows = {}
+    for prec in ("1e-3", "4e-3"):
+        out = tmp_path / prec
+        rc, _, err = cli(capsys, "sweep", three, "--vary", "rpm=40,60", "--method", "simulate", "--workers", 1,
+                         "--precision", prec, "--rtol", "1e-5", "--start", "rate", "--out", out)
+        assert rc == 0, err
+        (csv_path,) = out.glob("*.csv")
+        rows[prec] = list(csv.DictReader(csv_path.open()))
+    for r in rows["4e-3"]:
+        assert 2 * float(r["tau_err_s"]) <= 4e-3 * abs(float(r["tau_s"])) * 1.0001
+    loose = sum(float(r["tau_err_s"]) / abs(float(r["tau_s"])) for r in rows["4e-3"])
+    tight = sum(float(r["tau_err_s"]) / abs(float(r["tau_s"])) for r in rows["1e-3"])
+    assert tight < loose
+    rc, _, err = cli(capsys, "worst", three, "--over", "rpm=40:60", "--start", "mode")
+    assert rc == 2 and "--start only applies to --method simulate" in err

@@ -7,7 +7,8 @@ from ..errors import SloshModelError
 from ..errors import number as number_arg
 from ..models import load, names
 from ..params import parse_assignment
-from ..timeconst import NUTATION_DEG
+from ..simulate import STARTS
+from ..timeconst import NUTATION_DEG, PRECISION, START
 
 UNITS = ("Units: SI (kg, m, s, rad, N m); spin rate in rpm; stiffness N m/rad, damping N m s/rad; "
          "time constants in s (negative = nutation decays); frequencies in rad/s (body frame).")
@@ -79,3 +80,24 @@ def model_from_args(args):
     sm = load_base(args)
     overrides = parse_set(args.set)
     return sm.set(overrides) if overrides else sm
+
+
+def add_fit_options(p: argparse.ArgumentParser) -> None:
+    """--precision, --rtol, --start: how a simulated time constant's run is judged, stepped and started
+    (timeconst, sweep and worst alike; refused with --method linear)."""
+    p.add_argument("--precision", type=number_arg, default=None,
+                   help=f"simulate: stop once two standard errors of 1/tau are within this fraction of it "
+                        f"(default: {PRECISION:g}; not with --duration)")
+    p.add_argument("--rtol", type=number_arg, default=None,
+                   help="simulate: relative tolerance of the error-controlled step (default: the "
+                        "integrator's own, see docs/performance.md)")
+    p.add_argument("--start", choices=STARTS, default=None,
+                   help=f"simulate: how the run starts: on the linearisation's nutation mode, or the paper's "
+                        f"transverse rate on the rigid stack (default: {START})")
+
+
+def fit_options_given(args) -> list[str]:
+    """The simulate-only options given on the command line (for refusing them with --method linear)."""
+    given = {"--duration": args.duration, "--precision": args.precision, "--rtol": args.rtol,
+             "--start": args.start}
+    return [k for k, v in given.items() if v is not None]

@@ -5,12 +5,11 @@ import json
 import math
 import sys
 
-from ..errors import SloshModelError, number
+from ..errors import SloshModelError
 from ..sensitivity import EXACT, sensitivities
 from ..steady import SteadySpin
-from ..simulate import STARTS
 from ..timeconst import PRECISION, SIM_DURATION, START, time_constants
-from .common import UNITS, UsageError, add_model_options, model_from_args
+from .common import UNITS, UsageError, add_fit_options, add_model_options, fit_options_given, model_from_args
 
 #: Angles (deg) below this print as 0: rounding residue of an equilibrium search, not a deflection.
 ZERO_DEG = 1e-9
@@ -28,15 +27,7 @@ def register(sub) -> None:
                                           "simulate or both")
     t.add_argument("--method", choices=("linear", "simulate", "both"), default="linear",
                    help="linearisation about steady spin, a simulation with an exponential fit, or both")
-    t.add_argument("--precision", type=number, default=None,
-                   help=f"simulate: stop once two standard errors of 1/tau are within this fraction of it (default: "
-                        f"{PRECISION:g}; not with --duration)")
-    t.add_argument("--rtol", type=number, default=None,
-                   help="simulate: relative tolerance of the error-controlled step (default: the "
-                        "integrator's own, see docs/performance.md)")
-    t.add_argument("--start", choices=STARTS, default=None,
-                   help=f"simulate: how the run starts: on the linearisation's nutation mode, or the paper's "
-                        f"transverse rate on the rigid stack (default: {START})")
+    add_fit_options(t)
     t.add_argument("--quiet", action="store_true",
                    help="no progress output on stderr (by default a long simulation reports progress: a "
                         "bar on a terminal, a line every few seconds otherwise)")
@@ -55,10 +46,8 @@ def shown_deg(x: float) -> float:
 
 def _simulate_options(args) -> dict:
     """The simulation's options from the command line; those given with --method linear are refused."""
-    given = {"--duration": args.duration, "--precision": args.precision, "--rtol": args.rtol,
-             "--start": args.start}
     if args.method == "linear":
-        used = [k for k, v in given.items() if v is not None]
+        used = fit_options_given(args)
         if used:
             raise UsageError(f"timeconst: {', '.join(used)} only {'applies' if len(used) == 1 else 'apply'} "
                              "to --method simulate or both (the linear time constant has no run)")

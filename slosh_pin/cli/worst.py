@@ -7,7 +7,7 @@ from ..errors import integer
 from ..params import SYNTAX, parse_assignment
 from ..studies import worst_case
 from ..timeconst import SIM_DURATION
-from .common import UNITS, UsageError, add_model_options, load_base, parse_set
+from .common import UNITS, UsageError, add_fit_options, add_model_options, load_base, parse_set
 from .sweep import sigterm_as_interrupt, sim_options
 
 
@@ -20,6 +20,7 @@ def register(sub) -> None:
     add_model_options(w, duration_default=f"{SIM_DURATION:g} s; used by --method simulate")
     w.add_argument("--over", action="append", required=True, metavar="NAME=LO:HI[:log]",
                    help="a searched range; repeatable")
+    add_fit_options(w)
     w.add_argument("--method", choices=("linear", "simulate"), default="linear",
                    help="linearisation about steady spin, or a simulation and fit per evaluation")
     w.add_argument("--seed", type=integer, default=0, help="seed of the quasi-random start")
