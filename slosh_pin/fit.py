@@ -221,9 +221,11 @@ def energy_deviation(history) -> np.ndarray | None:
     return history.energy - history.w * hn - (e_s - history.w * h_s)
 
 
-def _line(t: np.ndarray, y: np.ndarray) -> tuple[float, np.ndarray]:
-    (_, rate), resid = _regress(_design(t, t, False), y)
-    return float(rate), resid
+def _line(t: np.ndarray, y: np.ndarray) -> tuple[float, float, np.ndarray]:
+    """y = intercept + rate t by least squares (centred for conditioning): (intercept at t = 0, rate,
+    residuals)."""
+    (a, rate), resid = _regress(_design(t, t, False), y)
+    return float(a - rate * t.mean()), float(rate), resid
 
 
 def slow_transient_gain(slowest_decay: float, rate: float, lag: float) -> float:
@@ -243,13 +245,13 @@ def slow_transient_gain(slowest_decay: float, rate: float, lag: float) -> float:
     return 1.0 / -math.expm1(-g * lag)
 
 
-def transient_error(t: np.ndarray, y: np.ndarray, t_start: float, t_end: float, rate: float,
+def transient_error(t0: float, y0: float, t_start: float, t_end: float, rate: float,
                     intercept: float, slowest_decay: float) -> float:
     """Bound (1/s) on the slope error a start-up transient still decaying in the window leaves.
 
-    The transient's share of Q at the first sample, eps0 = |Q(t0) / Q_line(t0) - 1| (the fitted line
-    extrapolated back: from the history), decays relative to the nutation at g = 2 (slowest_decay +
-    rate), slowest_decay the slowest damped mode's rate (1/s, the linearisation's
+    The transient's share of Q at the first sample (t0 s, y0 = log sqrt|Q(t0)|), eps0 =
+    |Q(t0) / Q_line(t0) - 1| (the fitted line extrapolated back: from the history), decays relative
+    to the nutation at g = 2 (slowest_decay + rate), slowest_decay the slowest damped mode's rate (1/s, the linearisation's
     :attr:`~slosh_pin.linear.LinearResult.slowest_decay`: like the step and the scheme, it only says
     how long the run must wait, never what tau is). Its share at the window start,
     eps = eps0 exp(-g (t_start - t0)), bends log Q by eps / 2, so the window's slope is off by up to
@@ -261,8 +263,8 @@ def transient_error(t: np.ndarray, y: np.ndarray, t_start: float, t_end: float, 
     g = 2.0 * (slowest_decay + rate)
     if g <= 0:
         return math.inf
-    eps0 = abs(math.expm1(2.0 * (y[0] - (intercept + rate * t[0]))))
-    eps = eps0 * math.exp(-g * (t_start - t[0]))
+    eps0 = abs(math.expm1(2.0 * (y0 - (intercept + rate * t0))))
+    eps = eps0 * math.exp(-g * (t_start - t0))
     return TRANSIENT_SAFETY * eps * min(0.5 * g, 1.0 / max(t_end - t_start, 1e-300))
 
 
@@ -284,16 +286,15 @@ def fit_energy(t: np.ndarray, q_dev: np.ndarray, nutation: np.ndarray, t_start: 
     if not (np.all(qs > 0) or np.all(qs < 0)) or np.min(np.abs(qs)) <= ENERGY_FLOOR * abs(energy_scale):
         return None
     ts, ys = t[sel], 0.5 * np.log(np.abs(qs))
-    y_all = 0.5 * np.log(np.maximum(np.abs(q), 1e-300))
     kappa = float(np.median(np.exp(2 * ys) / np.maximum(nut[sel], 1e-300) ** 2))  # |Q| per rad^2
     theta = np.exp(ys) / math.sqrt(kappa) if kappa > 0 else np.exp(ys)
-    (intercept, rate), resid = _regress(np.column_stack((np.ones_like(ts), ts)), ys)
-    rate, intercept = float(rate), float(intercept)
+    intercept, rate, resid = _line(ts, ys)
     err_block, nb = block_error(ts, ts, ys, False) if sel.sum() >= ENERGY_MIN_SAMPLES else (math.inf, 0)
     late = ts >= 0.5 * (ts[0] + ts[-1])
-    conv = abs(rate - _line(ts[late], ys[late])[0]) if late.sum() >= 5 else math.inf
+    conv = abs(rate - _line(ts[late], ys[late])[1]) if late.sum() >= 5 else math.inf
     conv *= slow_transient_gain(slowest_decay, rate, 0.5 * (ts[-1] - ts[0]))
-    parts = [err_block, conv, transient_error(t, y_all, float(t_start), float(t_end), rate, intercept,
+    y0 = 0.5 * math.log(max(abs(float(q[0])), 1e-300))
+    parts = [err_block, conv, transient_error(float(t[0]), y0, float(t_start), float(t_end), rate, intercept,
                                               slowest_decay)]
     small, amp = rate, 0.0
     lever = (theta[-1] / theta[0]) ** 2
