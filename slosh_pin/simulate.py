@@ -299,7 +299,7 @@ def simulate_spin(spin: SteadySpin, nutation_deg: float = 1.0, duration: float =
     _check_options(sm, duration, integrator, samples_per_spin, stop_growth, rtol)
     if start not in STARTS:
         raise SloshModelError(f"{sm.source}: start={start!r}: choose one of {', '.join(STARTS)}")
-    q0_given = q0 if (q0 is not None and v0 is not None) else None
+    from_state = q0 is not None and v0 is not None  # the user's state: no steady spin to refer Q to
     lin, eq, q0, v0 = _start(spin, nutation_deg, dt is None, q0, v0, start)
     name = choose_integrator(integrator, lin, w, dt, rtol)
     if name == "etd4" and lin is None:
@@ -311,9 +311,8 @@ def simulate_spin(spin: SteadySpin, nutation_deg: float = 1.0, duration: float =
     health = _Health(spin, h0, clock.end if fixed else None, dt is not None, name,
                      None if fixed else (rtol or DEFAULT_RTOL))
     n_rec = (clock.end // clock.every + 2) if fixed else int(clock.end // clock.ticks_per_sample) + 2
-    rec = _Recorder(sm, spin.dynamics, eq.axes.spin, n_rec, w, name)
-    if q0_given is None:  # the steady spin this run started from: the reference of the energy fit
-        rec.steady = (spin.dynamics.energy(eq.q, eq.v), float(np.linalg.norm(spin.dynamics.momentum(eq.q, eq.v)[1])))
+    steady = (math.nan, math.nan) if from_state else (spin.reference[0], spin.reference[2])
+    rec = _Recorder(sm, spin.dynamics, eq.axes.spin, n_rec, w, name, steady)
     bar = _progress(progress, duration, sm.name)
     try:
         h_max = _run(step, clock, health, rec, q0, v0, stop_growth, stop, bar)
@@ -430,9 +429,9 @@ class _Recorder:
     """The history of one run, allocated once: one row per recorded sample, never per stage."""
 
     def __init__(self, sm: SloshModel, dyn: Dynamics, spin_axis: np.ndarray, n_rec: int, w: float,
-                 integrator: str):
+                 integrator: str, steady: tuple[float, float]):
         self.sm, self.w, self.integrator = sm, w, integrator
-        self.steady = (math.nan, math.nan)  # (energy J, |H| N m s) of the steady spin started from
+        self.steady = steady  # (energy J, |H| N m s) of the steady spin started from, or NaNs
         self.dyn, self.spin_axis, self.pv = dyn, spin_axis, dyn.pivots
         pv, model = self.pv, sm.model
         self.iv = np.concatenate([np.arange(i, i + 3) for i in pv.idx_v]) if pv.n else np.zeros(0, int)

@@ -161,11 +161,19 @@ class SteadySpin:
         takes the paper's start instead. Bounds: |H| within MODE_MOMENTUM_TOL theta^2 of steady spin's,
         the CM's momentum within that fraction of |H| per unit length of the stack."""
         p, h = self.dynamics.momentum(q, v)
-        p0, h0 = self.dynamics.momentum(self.equilibrium.q, self.equilibrium.v)
-        hs = float(np.linalg.norm(h0))
+        _, p0, hs = self.reference
         tol = MODE_MOMENTUM_TOL * theta * theta
         return (abs(float(np.linalg.norm(h)) - hs) <= tol * hs
                 and float(np.linalg.norm(p - p0)) * self.axes_length <= tol * hs)
+
+    @cached_property
+    def reference(self) -> tuple[float, np.ndarray, float]:
+        """(energy J, linear momentum kg m/s, |angular momentum| N m s) of steady spin itself (the
+        equilibrium state): the energy fit's reference (History.steady_energy, steady_momentum) and
+        the mode start's momentum check."""
+        eq = self.equilibrium
+        p, h = self.dynamics.momentum(eq.q, eq.v)
+        return self.dynamics.energy(eq.q, eq.v), p, float(np.linalg.norm(h))
 
     @cached_property
     def axes_length(self) -> float:
