@@ -96,8 +96,22 @@ def add_fit_options(p: argparse.ArgumentParser) -> None:
                         f"transverse rate on the rigid stack (default: {START})")
 
 
-def fit_options_given(args) -> list[str]:
-    """The simulate-only options given on the command line (for refusing them with --method linear)."""
-    given = {"--duration": args.duration, "--precision": args.precision, "--rtol": args.rtol,
-             "--start": args.start}
-    return [k for k, v in given.items() if v is not None]
+#: The simulation options of a time constant, by argparse dest (add_model_options and add_fit_options).
+FIT_OPTIONS = ("nutation_deg", "duration", "precision", "rtol", "start")
+
+
+def fit_options(args, simulated: bool, command: str, methods: str) -> dict:
+    """The simulation's options given on the command line (``FIT_OPTIONS``), checked: with no
+    simulation (``simulated`` False, ``methods`` the ones that simulate) --duration, --precision,
+    --rtol and --start are refused, and --duration with --precision always; ``command`` prefixes the
+    message."""
+    if not simulated:
+        used = [f"--{k}" for k in ("duration", "precision", "rtol", "start") if getattr(args, k) is not None]
+        if used:
+            raise UsageError(f"{command}{', '.join(used)} only {'applies' if len(used) == 1 else 'apply'} "
+                             f"to {methods} (the linear time constant has no run)")
+        return {}
+    if args.duration is not None and args.precision is not None:
+        raise UsageError(f"{command}--precision stops a run early; with --duration the run is as long as "
+                         "asked: give one of them")
+    return {k: getattr(args, k) for k in FIT_OPTIONS if getattr(args, k) is not None}

@@ -16,10 +16,9 @@ from ..studies.executors import MAX_POINTS
 from ..studies.output import check_outputs, csv_text, make_folder, summary_text
 from ..studies.plots import grid, histogram, line, scatter
 from ..timeconst import SIM_DURATION
-from .common import UNITS, UsageError, add_fit_options, add_model_options, fit_options_given, load_base, parse_set
+from .common import UNITS, UsageError, add_fit_options, add_model_options, fit_options, load_base, parse_set
 
 #: timeconst/simulate options a sweep forwards to every point when the command line has them.
-SIM_OPTIONS = ("nutation_deg", "duration", "precision", "rtol", "start")
 
 
 def register(sub) -> None:
@@ -77,17 +76,7 @@ def stem_of(names, samples) -> str:
 
 def sim_options(args) -> dict:
     """The simulation's options from the command line; refused with --method linear (no run)."""
-    if args.method != "simulate":
-        used = fit_options_given(args)
-        if used:
-            raise UsageError(f"{', '.join(used)} only {'applies' if len(used) == 1 else 'apply'} to --method "
-                             "simulate (a linear time constant has no run)")
-        return {}
-    if args.duration is not None and args.precision is not None:
-        raise UsageError("--precision stops each run early; with --duration each run is as long as asked: "
-                         "give one of them")
-    opts = {k: getattr(args, k) for k in SIM_OPTIONS if getattr(args, k, None) is not None}
-    return opts
+    return fit_options(args, args.method == "simulate", "", "--method simulate")
 
 
 @contextmanager

@@ -9,7 +9,7 @@ from ..errors import SloshModelError
 from ..sensitivity import EXACT, sensitivities
 from ..steady import SteadySpin
 from ..timeconst import PRECISION, SIM_DURATION, START, time_constants
-from .common import UNITS, UsageError, add_fit_options, add_model_options, fit_options_given, model_from_args
+from .common import UNITS, UsageError, add_fit_options, add_model_options, fit_options, model_from_args
 
 #: Angles (deg) below this print as 0: rounding residue of an equilibrium search, not a deflection.
 ZERO_DEG = 1e-9
@@ -46,19 +46,9 @@ def shown_deg(x: float) -> float:
 
 def _simulate_options(args) -> dict:
     """The simulation's options from the command line; those given with --method linear are refused."""
-    if args.method == "linear":
-        used = fit_options_given(args)
-        if used:
-            raise UsageError(f"timeconst: {', '.join(used)} only {'applies' if len(used) == 1 else 'apply'} "
-                             "to --method simulate or both (the linear time constant has no run)")
-        return {}
-    if args.duration is not None and args.precision is not None:
-        raise UsageError("timeconst: --precision stops a run early; with --duration the run is as long as "
-                         "asked: give one of them")
-    opts = {"nutation_deg": args.nutation_deg, "duration": args.duration, "precision": args.precision,
-            "rtol": args.rtol, "start": args.start}
-    opts = {k: v for k, v in opts.items() if v is not None}
-    opts["progress"] = not (args.quiet or args.json)
+    opts = fit_options(args, args.method != "linear", "timeconst: ", "--method simulate or both")
+    if args.method != "linear":
+        opts["progress"] = not (args.quiet or args.json)
     return opts
 
 
