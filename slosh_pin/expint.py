@@ -77,11 +77,12 @@ def phi_functions(z: np.ndarray, kmax: int) -> list[np.ndarray]:
 
 
 class _Coefficients:
-    """The matrices of one ETDRK4 step of size h (computed once per size)."""
+    """The matrices of one ETDRK4 step of size h (computed once per size); ``phi(tau)`` returns the
+    cached [phi_0..phi_3](tau L)."""
 
-    def __init__(self, lin: np.ndarray, h: float):
-        p0, p1, p2, p3 = phi_functions(h * lin, 3)
-        q0, q1 = phi_functions(0.5 * h * lin, 1)
+    def __init__(self, phi, h: float):
+        p0, p1, p2, p3 = phi(h)
+        q0, q1 = phi(0.5 * h)[:2]
         self.e, self.e2, self.q = p0, q0, 0.5 * h * q1
         self.f1 = h * (p1 - 3 * p2 + 4 * p3)
         self.f2 = 2 * h * (p2 - 2 * p3)
@@ -114,8 +115,11 @@ class ETD4:
 
     order = 3
 
-    def __init__(self, model: pin.Model, accel, q_eq: np.ndarray, v_eq: np.ndarray, lin: np.ndarray):
+    def __init__(self, model: pin.Model, accel, q_eq: np.ndarray, v_eq: np.ndarray, lin: np.ndarray,
+                 grid: float = 0.0):
         self.model, self.accel = model, accel
+        self.grid = float(grid)  # s: phi at multiples of it come from phi(grid) (phi_multiple)
+        self._psi: list = [None]
         self.q_eq, self.v_eq = np.asarray(q_eq, float), np.asarray(v_eq, float)
         self.xi = self.v_eq[:6].copy()
         self.xi_motion = pin.Motion(self.xi)
@@ -125,12 +129,50 @@ class ETD4:
             raise ValueError(f"L must be {2 * self.nv} x {2 * self.nv}, got {self.lin.shape}")
         self.chart = LieChart(model)
         self._cache: dict[float, _Coefficients] = {}
+        self._phi: dict[float, list[np.ndarray]] = {}
         self.evaluations = 0
+        self._last = None  # (q, h, z0, N0, d1, d2) of the last step, for dense output
+
+    def phi(self, tau: float) -> list[np.ndarray]:
+        """[phi_0, .., phi_3](tau L), cached. Steps and dense-output offsets are multiples m of ``grid``
+        (half the sample interval: the ladder's rungs, their half steps and the samples inside a step),
+        so those come from one matrix exponential (of grid L) by :meth:`phi_multiple`; any other tau
+        (a step below the sample interval) from its own."""
+        p = self._phi.get(tau)
+        if p is None:
+            m = round(tau / self.grid) if self.grid > 0 else 0
+            if m >= 2 and abs(tau - m * self.grid) <= 1e-12 * tau:
+                p = self.phi_multiple(m)
+            else:
+                p = phi_functions(tau * self.lin, 3)
+            self._phi[tau] = p
+        return p
+
+    def phi_multiple(self, m: int) -> list[np.ndarray]:
+        """[phi_0, .., phi_3](m grid L) from phi(grid L) by the addition rule of psi_k(t) = t^k phi_k(tL)
+        (split the integral psi_k(t) = int_0^t e^((t - s) L) s^(k-1) / (k-1)! ds at s = b):
+
+            psi_k(a + b) = psi_0(a) psi_k(b) + sum_{i=1..k} b^(k-i) / (k-i)! psi_i(a),
+
+        applied with a = grid, b = (m - 1) grid: four small matrix products per multiple instead of an
+        exponential of the 4-block matrix (tested against phi_functions to 1e-12)."""
+        a = self.grid
+        if self._psi[0] is None:
+            p = phi_functions(a * self.lin, 3)
+            self._psi[0] = [p[0], a * p[1], a * a * p[2], a ** 3 * p[3]]
+        base = self._psi[0]
+        while len(self._psi) < m:
+            prev, b = self._psi[-1] if len(self._psi) > 1 else base, len(self._psi) * a
+            e = base[0]
+            self._psi.append([e @ prev[0], e @ prev[1] + base[1], e @ prev[2] + b * base[1] + base[2],
+                              e @ prev[3] + 0.5 * b * b * base[1] + b * base[2] + base[3]])
+        psi, t = self._psi[m - 1], m * a
+        return [psi[0], psi[1] / t, psi[2] / t ** 2, psi[3] / t ** 3]
 
     def coefficients(self, h: float) -> _Coefficients:
         c = self._cache.get(h)
         if c is None:
-            c = self._cache[h] = _Coefficients(self.lin, h)
+            c = self._cache[h] = _Coefficients(self.phi, h)
         return c
 
     def rhs(self, z: np.ndarray) -> np.ndarray:
@@ -185,4 +227,20 @@ class ETD4:
         z1 = c.e @ z0 + c.f1 @ n0 + c.f2 @ (na + nb) + c.f3 @ nc
         err = c.ferr @ (na + nb - n0 - nc)
         q1, v1 = self.state(q, z1, h)
+        nm2 = na + nb  # twice the midpoint value of the quadratic through the stages
+        self._last = (q, h, z0, n0, (-3 * n0 + 2 * nm2 - nc) / h, 2 * (n0 - nm2 + nc) / (h * h))
         return q1, v1, (float(np.linalg.norm(err)) if norm is None else norm(err, z0, z1))
+
+    def dense(self, tau: float) -> tuple[np.ndarray, np.ndarray]:
+        """(q, v) at tau s into the last step (0 < tau <= h): the step's own quadrature at tau,
+
+            z(tau) = phi_0 z0 + tau phi_1 N0 + tau^2 phi_2 d1 + 2 tau^3 phi_3 d2,   phi_k = phi_k(tau L),
+
+        with N(s) = N0 + s d1 + s^2 d2 the quadratic through N0, (N_a + N_b) / 2 and N_c at s = 0,
+        h/2, h (at tau = h this is the ETDRK4 step itself: Hochbruck & Ostermann 2010, section 2.3). The
+        linear part is exact at any tau; the remainder's quadrature is of order 3 inside the step.
+        No new evaluation of F."""
+        q, h, z0, n0, d1, d2 = self._last
+        p0, p1, p2, p3 = self.phi(tau)
+        z = p0 @ z0 + tau * (p1 @ n0) + tau * tau * (p2 @ d1) + 2 * tau ** 3 * (p3 @ d2)
+        return self.state(q, z, tau)

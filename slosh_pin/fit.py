@@ -142,6 +142,10 @@ def block_error(t: np.ndarray, s: np.ndarray, y: np.ndarray, amplitude: bool,
     if np.any(count == 0):
         return math.inf, nb
     tb, sb, yb = (np.bincount(idx, a, nb) / count for a in (t, s, y))
+    if not amplitude:  # the straight line: its slope's standard error in closed form
+        _, _, r = _line(tb, yb)
+        dt = tb - tb.mean()
+        return math.sqrt(float(r @ r) / (nb - p) / float(dt @ dt)), nb
     x = _design(tb, sb, amplitude)
     _, r = _regress(x, yb)
     try:
@@ -222,10 +226,13 @@ def energy_deviation(history) -> np.ndarray | None:
 
 
 def _line(t: np.ndarray, y: np.ndarray) -> tuple[float, float, np.ndarray]:
-    """y = intercept + rate t by least squares (centred for conditioning): (intercept at t = 0, rate,
-    residuals)."""
-    (a, rate), resid = _regress(_design(t, t, False), y)
-    return float(a - rate * t.mean()), float(rate), resid
+    """y = intercept + rate t by least squares (centred for conditioning; closed form: the stopping
+    rule fits at every check): (intercept at t = 0, rate, residuals)."""
+    tm, ym = float(t.mean()), float(y.mean())
+    dt = t - tm
+    sxx = float(dt @ dt)
+    rate = float(dt @ (y - ym)) / sxx if sxx > 0 else 0.0
+    return ym - rate * tm, rate, y - ym - rate * dt
 
 
 def slow_transient_gain(slowest_decay: float, rate: float, lag: float) -> float:
@@ -268,14 +275,31 @@ def transient_error(t0: float, y0: float, t_start: float, t_end: float, rate: fl
     return TRANSIENT_SAFETY * eps * min(0.5 * g, 1.0 / max(t_end - t_start, 1e-300))
 
 
+def integration_error(t: np.ndarray, q_dev: np.ndarray, power: np.ndarray) -> float:
+    """The integrator's own share of the fitted slope of log sqrt|Q| (1/s), read from the history.
+
+    The dampers are the only sink, so dQ/dt = -P exactly (P = sum c omega^2, the recorded
+    dissipation): d ln|Q| / dt = -P / Q, and r(t) = ln|Q(t)| - ln|Q(t0)| + integral of P / Q dt
+    (trapezoids) is zero for an exact integration. Its fitted slope is the spurious growth the
+    integrator adds to 2 / tau, independently of the fit: an error the block scatter cannot see (a
+    smooth drift of Q, e.g. a slowly growing stack whose log Q changes by 1e-3 over the run, where a
+    Q error of 1e-6 from the steps is 0.1% of the rate). The quadrature's own error oscillates with
+    the nutation ripple; it does not add a secular slope."""
+    flux = -power / q_dev
+    balance = np.concatenate(([0.0], np.cumsum(0.5 * (flux[1:] + flux[:-1]) * np.diff(t))))
+    r = np.log(np.abs(q_dev / q_dev[0])) - balance
+    return 0.5 * abs(_line(t, r)[1])
+
+
 def fit_energy(t: np.ndarray, q_dev: np.ndarray, nutation: np.ndarray, t_start: float | None = None,
                t_end: float | None = None, energy_scale: float = 1.0,
-               slowest_decay: float = math.inf) -> Fit | None:
+               slowest_decay: float = math.inf, power: np.ndarray | None = None) -> Fit | None:
     """Fit log of the energy nutation sqrt(|Q|) (module doc) over [t_start, t_end] s (default: from
     ENERGY_SKIP of the run). nutation (rad) only scales the reported theta0 and the amplitude term to
     the nutation angle; slowest_decay (1/s): see :func:`transient_error` (inf: no such term). None when
     Q cannot serve: it changes sign or falls to rounding (``energy_scale``, J, times ENERGY_FLOOR) in the
-    window (:func:`fit_history` then fits the angle)."""
+    window (:func:`fit_history` then fits the angle). power (W): the recorded dissipation, for the
+    integration check (:func:`integration_error`, part of the error); None: no such check."""
     t, q, nut = (np.asarray(a, float) for a in (t, q_dev, nutation))
     t_end = t[-1] if t_end is None else t_end
     t_start = t[0] + ENERGY_SKIP * (t_end - t[0]) if t_start is None else t_start
@@ -296,6 +320,8 @@ def fit_energy(t: np.ndarray, q_dev: np.ndarray, nutation: np.ndarray, t_start: 
     y0 = 0.5 * math.log(max(abs(float(q[0])), 1e-300))
     parts = [err_block, conv, transient_error(float(t[0]), y0, float(t_start), float(t_end), rate, intercept,
                                               slowest_decay)]
+    if power is not None:
+        parts.append(integration_error(ts, qs, np.asarray(power, float)[sel]))
     small, amp = rate, 0.0
     lever = (theta[-1] / theta[0]) ** 2
     if max(lever, 1.0 / lever) >= AMPLITUDE_LEVER:
@@ -325,7 +351,8 @@ def fit_history(history, t_start: float | None = None, t_end: float | None = Non
     if observable != "angle":
         q = energy_deviation(history)
         fit = None if q is None else fit_energy(history.t, q, history.nutation, t_start, t_end,
-                                                float(np.max(np.abs(history.energy))), slowest_decay)
+                                                float(np.max(np.abs(history.energy))), slowest_decay,
+                                                getattr(history, "dissipation", None))
         if fit is not None:
             return fit
         if observable == "energy":

@@ -26,7 +26,9 @@ class History:
     spin_axis: the body-fixed spin axis (root frame); joint_names, model, source, w (rad/s), dt (s).
     steady_energy (J), steady_momentum (N m s): energy and |angular momentum| of the steady spin the
     run started from (the reference of :func:`slosh_pin.fit.energy_deviation`); NaN for a run from a
-    given state, or a file saved before they existed.
+    given state, or a file saved before they existed. dissipation: W, the pivot dampers' power
+    sum c omega^2 at each sample (the energy fit's integration check); None in a file saved before it
+    existed.
     """
     t: np.ndarray
     nutation: np.ndarray
@@ -47,6 +49,7 @@ class History:
     integrator: str
     steady_energy: float = math.nan
     steady_momentum: float = math.nan
+    dissipation: np.ndarray | None = None
 
     @property
     def nutation_deg(self) -> np.ndarray:
@@ -55,7 +58,7 @@ class History:
     def save(self, path: str | Path) -> None:
         """Write a compressed ``.npz`` (``.npz`` appended when missing, as numpy does), safely: see
         :mod:`slosh_pin.files`."""
-        d = asdict(self)
+        d = {k: val for k, val in asdict(self).items() if val is not None}
         d["joint_names"] = np.array(self.joint_names, dtype=str)
         path = Path(path) if str(path).endswith(".npz") else Path(f"{path}.npz")
         with Batch() as b:
@@ -96,7 +99,7 @@ FIELDS = {"t": ("f", ("n",)), "nutation": ("f", ("n",)), "spin_rate": ("f", ("n"
 _TEXT = ("model", "source", "integrator")
 _SCALARS = ("w", "dt", "steady_energy", "steady_momentum")
 #: Fields a file may lack (written before they existed): they keep their defaults.
-OPTIONAL = {"steady_energy": ("f", ()), "steady_momentum": ("f", ())}
+OPTIONAL = {"steady_energy": ("f", ()), "steady_momentum": ("f", ()), "dissipation": ("f", ("n",))}
 #: A member larger than this (bytes) may not be compressed more than MAX_RATIO times: sampled
 #: floats deflate ~1.1-3x; a zip bomb ~1000x.
 RATIO_FLOOR = 2 ** 20

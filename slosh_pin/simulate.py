@@ -44,9 +44,10 @@ DEFAULT_RTOL = 1e-4
 #: keeps energy and momentum within the health tolerances of long runs with large nutation.
 ATOL_FRACTION = 1e-4
 
-#: etd4's largest step: 2^ETD_HIGHEST sample intervals (its accuracy allows more on the bundled stacks;
-#: beyond it the history would be too sparse to fit the nutation ripple).
-ETD_HIGHEST = 0
+#: etd4's largest step: 2^ETD_HIGHEST sample intervals (one spin at the default 8 samples per spin);
+#: the samples inside a longer step come from its dense output (ETD4.dense), so the history keeps
+#: its sample rate whatever the step.
+ETD_HIGHEST = 3
 
 
 
@@ -226,16 +227,28 @@ def stiffness_ratio(lin, w: float) -> float:
     return lin.fastest_rate / max(w, lin.frequency_rad_s)
 
 
-def choose_integrator(integrator: str, lin, w: float, dt, rtol) -> str:
-    """The scheme "auto" stands for (see :data:`INTEGRATORS`): etd4 on a stiff stack when the step is
-    error-controlled and steady spin is stable but for the nutation (etd4's steps are sized for motion
-    near it; a stack that tips away from it gets rk8), else rk8 (error-controlled when rtol is given,
-    else at its default step)."""
+#: "auto" also picks etd4 on a non-stiff stack for an error-controlled run (rtol) that starts within
+#: ETD_SMALL_DEG of steady spin (the time-constant runs: 0.05 deg): its remainder N(z) is then tiny, so
+#: its steps span a spin or more (dense output fills the samples) and it is 2-3x faster than rk8
+#: (measured on the bundled models and benchmarks/bench_stacks.py's stacks); from ~0.3-1 deg on, N(z)
+#: sets its step and rk8 is as fast or faster. Its integration error, including any it owes to L, is
+#: part of the energy fit's error bar (slosh_pin.fit.integration_error).
+ETD_SMALL_DEG = 0.2
+
+
+def choose_integrator(integrator: str, lin, w: float, dt, rtol, nutation_deg: float = math.inf) -> str:
+    """The scheme "auto" stands for (see :data:`INTEGRATORS`), when steady spin is stable but for the
+    nutation (etd4's steps are sized for motion near it; a stack that tips away from it gets rk8) and
+    no fixed dt is given: etd4 on a stiff stack, or for an error-controlled run (rtol) from within
+    :data:`ETD_SMALL_DEG` (``nutation_deg``, deg; inf for a run from a given state); else rk8
+    (error-controlled when rtol is given, else at its default step)."""
     if integrator != "auto":
         return integrator
-    if (dt is None and lin is not None and not lin.unstable_modes.size
-            and stiffness_ratio(lin, w) > STIFF_RATIO):
-        return "etd4"
+    if dt is None and lin is not None and not lin.unstable_modes.size:
+        if stiffness_ratio(lin, w) > STIFF_RATIO:
+            return "etd4"
+        if rtol is not None and nutation_deg <= ETD_SMALL_DEG:
+            return "etd4"
     return "rk8"
 
 
@@ -301,7 +314,7 @@ def simulate_spin(spin: SteadySpin, nutation_deg: float = 1.0, duration: float =
         raise SloshModelError(f"{sm.source}: start={start!r}: choose one of {', '.join(STARTS)}")
     from_state = q0 is not None and v0 is not None  # the user's state: no steady spin to refer Q to
     lin, eq, q0, v0 = _start(spin, nutation_deg, dt is None, q0, v0, start)
-    name = choose_integrator(integrator, lin, w, dt, rtol)
+    name = choose_integrator(integrator, lin, w, dt, rtol, math.inf if from_state else _real(nutation_deg))
     if name == "etd4" and lin is None:
         raise SloshModelError(f"{sm.source}: integrator='etd4' needs the steady-spin linearisation, which "
                               "this stack has none of: use rk8")
@@ -353,11 +366,13 @@ def _stepper(spin: SteadySpin, name, lin, eq, dt, rtol, duration, sample):
     tol = Tolerance(rtol or DEFAULT_RTOL, model.nv, w, float(np.linalg.norm(eq.v)),
                     ATOL_FRACTION * (rtol or DEFAULT_RTOL))
     if name == "etd4":
-        etd = ETD4(model, dyn.acceleration, eq.q, eq.v, deviation_matrix(lin.a, eq.v[:6]))
+        etd = ETD4(model, dyn.acceleration, eq.q, eq.v, deviation_matrix(lin.a, eq.v[:6]), grid=sample / 2)
         clock = StepLadder(sample, duration, etd.order, ETD_HIGHEST)
         clock.start(sample)
-        return (lambda q, v, h: etd.step(q, v, h, tol.of_deviations)), clock, sample
+        return _Scheme(lambda q, v, h: etd.step(q, v, h, tol.of_deviations), etd.dense), clock, sample
     rk = AdaptiveRKMK(model, dyn.acceleration, LieChart(model))
+    # rk8 steps stay within one sample interval: longer DOP853 steps pass its embedded estimate yet drift
+    # Q by up to 5e-4 of 1/tau (fit.integration_error measures it), which the stop rule would then wait on
     clock = StepLadder(sample, duration, rk.order, 0)
     h0 = STEP_FACTOR["rk8"] / max(lin.fastest_rate, w) if lin is not None else sample / 64
     clock.start(h0)
@@ -367,7 +382,18 @@ def _stepper(spin: SteadySpin, name, lin, eq, dt, rtol, duration, sample):
         # steady spin itself is integrated exactly), plus the absolute floor
         dev = tol.size(v - eq.v)
         return rk.step(q, v, h, lambda e: tol.ratio(e, dev))
-    return step, clock, h0
+    return _Scheme(step), clock, h0
+
+
+class _Scheme:
+    """A run's step ``(q, v, h) -> (q, v, error ratio)`` and its dense output ``dense(tau) -> (q, v)``
+    at tau s into the last step taken (None: steps never span a sample)."""
+
+    def __init__(self, step, dense=None):
+        self.step, self.dense = step, dense
+
+    def __call__(self, q, v, h):
+        return self.step(q, v, h)
 
 
 def _progress(progress: bool, duration: float, name: str):
@@ -380,14 +406,38 @@ def _progress(progress: bool, duration: float, name: str):
 MAX_REJECTED = 40
 
 
+class _Stops:
+    """The early stops checked at every recorded sample: the nutation left the stop_growth window, or
+    the caller's ``stop(history)`` (checked at sample counts growing by 5%: the fit costs more than a
+    step) says the run has what it needs."""
+
+    def __init__(self, rec, stop_growth, stop, bar):
+        self.rec, self.stop_growth, self.stop, self.bar = rec, stop_growth, stop, bar
+        self.theta0 = rec.nut[0]
+        self.next_check = 64
+
+    def __call__(self, t: float) -> bool:
+        rec = self.rec
+        if self.bar is not None:
+            self.bar.update_to(t)
+        if self.stop_growth and self.theta0 > 0:
+            ratio = rec.nut[rec.count - 1] / self.theta0
+            if ratio > self.stop_growth or ratio < 1.0 / self.stop_growth:
+                return True
+        if self.stop is not None and rec.count >= self.next_check:
+            self.next_check = int(rec.count * 1.05) + 1
+            return bool(self.stop(rec.snapshot()))
+        return False
+
+
 def _run(step, clock, health, rec, q, v, stop_growth, stop, bar) -> float:
-    """The stepping loop: steps, health checks, samples, early stops; returns the largest step taken."""
+    """The stepping loop: steps, health checks, samples (those inside a step longer than the sample
+    interval from the scheme's dense output), early stops; returns the largest step taken."""
     q, v = q.copy(), v.copy()
     health.sample(0, q, *rec.record(0.0, q, v))
-    theta0 = rec.nut[0]
+    stops = _Stops(rec, stop_growth, stop, bar)
     k = rejected = 0
     h_max = 0.0
-    next_check = 64
     # a diverging state is reported by the health checks, not by numpy's overflow warnings
     with np.errstate(over="ignore", invalid="ignore"):
         while not clock.done:
@@ -408,21 +458,28 @@ def _run(step, clock, health, rec, q, v, stop_growth, stop, bar) -> float:
             health.t = clock.t
             q_before, q, v = q, q1, v1
             health.finite(k, q, v, q_before)
+            inside = clock.inside(h)
+            if inside and _dense_samples(step, inside, rec, stops):
+                break
             if clock.at_sample or clock.done:
                 health.sample(k, q, *rec.record(clock.t, q, v))
-                if bar is not None:
-                    bar.update_to(clock.t)
-                if stop_growth and theta0 > 0:
-                    ratio = rec.nut[rec.count - 1] / theta0
-                    if ratio > stop_growth or ratio < 1.0 / stop_growth:
-                        break
-                if stop is not None and rec.count >= next_check:
-                    next_check = int(rec.count * 1.05) + 1
-                    if stop(rec.snapshot()):
-                        break
+                if stops(clock.t):
+                    break
             if k > MAX_STEPS:
                 raise health.fail(k, f"more than MAX_STEPS = {MAX_STEPS:.0e} steps", q)
     return h_max
+
+
+def _dense_samples(step, inside, rec, stops) -> bool:
+    """Record the samples strictly inside the step just taken (``inside``: (offset, time) s) from the
+    scheme's dense output; True when the run stops at one of them. The health checks stay on the
+    steps' own end states: dense states are outputs, never integrated on from."""
+    for tau, t in inside:
+        q, v = step.dense(tau)
+        rec.record(t, q, v)
+        if stops(t):
+            return True
+    return False
 
 
 class _Recorder:
@@ -435,7 +492,8 @@ class _Recorder:
         self.dyn, self.spin_axis, self.pv = dyn, spin_axis, dyn.pivots
         pv, model = self.pv, sm.model
         self.iv = np.concatenate([np.arange(i, i + 3) for i in pv.idx_v]) if pv.n else np.zeros(0, int)
-        self.t, self.nut, self.spin, self.e = (np.empty(n_rec) for _ in range(4))
+        self.t, self.nut, self.spin, self.e, self.power = (np.empty(n_rec) for _ in range(5))
+        self.c = pv.damping.ravel()
         self.h, self.p = np.empty((n_rec, 3)), np.empty((n_rec, 3))
         self.th, self.om = np.empty((n_rec, pv.n, 3)), np.empty((n_rec, pv.n, 3))
         self.q, self.v = np.empty((n_rec, model.nq)), np.empty((n_rec, model.nv))
@@ -451,7 +509,9 @@ class _Recorder:
         theta = rotation_vectors(self.pv, q)
         self.e[i] = dyn.energy(q, v, theta)
         self.h[i], self.p[i], self.th[i] = hw, p, theta
-        self.om[i] = v[self.iv].reshape(-1, 3)
+        om = v[self.iv]
+        self.om[i] = om.reshape(-1, 3)
+        self.power[i] = float(om @ (self.c * om))
         self.q[i], self.v[i] = q, v
         self.count += 1
         return self.e[i], self.h[i]
@@ -472,4 +532,5 @@ class _Recorder:
             joint_angles=take(self.th[:n]), joint_rates=take(self.om[:n]), q=take(self.q[:n]),
             v=take(self.v[:n]), spin_axis=self.spin_axis, joint_names=tuple(j.name for j in sm.slosh),
             model=sm.name, source=sm.source, w=self.w, dt=h, integrator=self.integrator,
-            steady_energy=float(self.steady[0]), steady_momentum=float(self.steady[1]))
+            steady_energy=float(self.steady[0]), steady_momentum=float(self.steady[1]),
+            dissipation=take(self.power[:n]))

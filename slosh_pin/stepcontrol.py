@@ -1,10 +1,11 @@
-"""Error-controlled step sizes on a ladder h = h_sample 2^j, so that steps land on the sample grid.
+"""Error-controlled step sizes on a ladder h = h_sample 2^j, so that steps land on the sample grid (a
+step of several sample intervals records the samples inside it from its scheme's dense output).
 
 A step's embedded error estimate is measured against ``rtol`` times the size of the state's deviation
 from steady spin (the nutation and slosh motion whose growth rate is fitted: a relative error per unit
 time of that deviation is a spurious growth rate), plus a floor far below any physical deviation.
-The next level moves by floor(log2(SAFETY * ratio^(-1/order))) rungs (at most one up, four down); a
-step whose ratio exceeds 1 is rejected and retried lower. Sizes are powers of two of the sample
+After an accepted step the level climbs one rung when floor(log2(SAFETY * ratio^(-1/order))) >= 1,
+else stays; a step whose ratio exceeds 1 is rejected and retried that many rungs lower (one to four). Sizes are powers of two of the sample
 interval, so a cached per-size factorisation (the exponential scheme's phi-functions) is reused and
 every sample time is hit exactly.
 """
@@ -91,9 +92,12 @@ class StepLadder:
         factor = SAFETY * (ratio ** (-1.0 / self.order) if ratio > 0 else 2.0)
         up = min(1, max(-4, int(math.floor(math.log2(factor))))) if factor > 0 else -4
         if ratio <= 1.0:
+            # an accepted step keeps its rung (or climbs one): the error estimate swings with the phase
+            # of the nutation (5-30x between steps, measured), so stepping down on a near miss and
+            # waiting for a small ratio to climb back cost 2-3x the steps
             self.n += 2 ** (j + LOWEST)
             self.accepted += 1
-            self.level = min(self.highest, max(self.level, j) + up) if up > 0 else j + up
+            self.level = min(self.highest, max(self.level, j) + max(up, 0))
             return True
         self.rejected += 1
         self.level = max(-LOWEST, j + min(up, -1))
@@ -102,6 +106,14 @@ class StepLadder:
     @property
     def at_sample(self) -> bool:
         return self.n % self.ticks_per_sample == 0
+
+    def inside(self, h: float) -> tuple[tuple[float, float], ...]:
+        """(offset from the step's start, time) in s of the samples strictly inside the step of h s
+        just accepted: offsets k h_sample for k = 1 .. 2^j - 1 on rung j > 0 (its start is on the
+        sample grid), none on lower rungs; times on the clock's own tick count, as at a step's end."""
+        k = int(round(h / self.sample))
+        n0 = self.n - k * self.ticks_per_sample
+        return tuple((self.sample * i, (n0 + i * self.ticks_per_sample) * self.tick) for i in range(1, k))
 
 
 class FixedSteps:
@@ -136,3 +148,6 @@ class FixedSteps:
     @property
     def at_sample(self) -> bool:
         return self.n % self.every == 0 or self.n == self.end
+
+    def inside(self, h: float) -> tuple:
+        return ()  # a fixed step never spans a sample

@@ -105,7 +105,7 @@ def test_sigterm_stops_a_sweep_and_leaves_nothing(tmp_path):
     """SIGTERM is Ctrl+C: exit 130, no output file, no scratch file, no worker left running."""
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "slosh_pin.cli", "sweep", "triana_slug", "--method", "simulate",
-                             "--vary", "rpm=50:70:40", "--duration", "2000", "--workers", "2", "--out", str(out)],
+                             "--vary", "rpm=50:70:2000", "--duration", "2000", "--workers", "2", "--out", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     time.sleep(6)
     children = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True, text=True).stdout.split()

@@ -229,15 +229,3 @@ def test_a_mode_start_that_moves_the_momentum_is_not_taken(triana_pendulum):
     q_bad, v_bad = spin.mode_state(0.05)
     q_rate, v_rate = spin.initial_state(0.05)
     assert np.array_equal(q_bad, q_rate) and np.array_equal(v_bad, v_rate)
-
-
-def test_the_default_on_a_non_stiff_stack_takes_nothing_from_the_state_matrix(triana_pendulum, monkeypatch):
-    """(Found by review: etd4 at the default rtol moves with errors in L.) A non-stiff stack's default
-    run is adaptive rk8, which integrates the dynamics alone: corrupting the matrix etd4 would use
-    changes nothing, bit for bit; only the start comes from the linearisation (see the mode tests)."""
-    before = sp.time_constant(triana_pendulum, 60.0, "simulate")
-    assert before.detail[1].integrator == "rk8"
-    real = SIM.deviation_matrix
-    monkeypatch.setattr(SIM, "deviation_matrix", lambda a, xi: 0.5 * real(a, xi))
-    after = sp.time_constant(triana_pendulum, 60.0, "simulate")
-    assert after.tau_s == before.tau_s and after.tau_err_s == before.tau_err_s

@@ -1,0 +1,192 @@
+"""Steps longer than the sample interval (slosh_pin.expint's dense output and phi multiples, the step
+ladder's hysteresis), the small-amplitude choice of etd4, and the energy fit's integration check
+(slosh_pin.fit.integration_error): the integrator's own share of a fitted growth rate, measured from
+the history by the exact energy balance dQ/dt = -(damper power)."""
+import importlib
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import slosh_pin as sp
+from slosh_pin.dynamics import Dynamics
+from slosh_pin.expint import ETD4, deviation_matrix, phi_functions
+from slosh_pin.fit import ENERGY_SKIP, energy_deviation, fit_history, integration_error
+from slosh_pin.simulate import ETD_SMALL_DEG, choose_integrator
+from slosh_pin.stepcontrol import StepLadder
+from slosh_pin.steady import SteadySpin
+
+SIM = importlib.import_module("slosh_pin.simulate")
+
+
+def _etd(sm, rpm, grid=0.0):
+    lin = sp.linearize(sm, rpm)
+    eq = lin.equilibrium
+    return ETD4(sm.model, Dynamics(sm).acceleration, eq.q, eq.v, deviation_matrix(lin.a, eq.v[:6]), grid), eq
+
+
+def _distance(sm, a, b):
+    return float(np.linalg.norm(np.concatenate([pin.difference(sm.model, a[0], b[0]), a[1] - b[1]])))
+
+
+def test_phi_of_multiples_equals_its_own_exponential(triana_pendulum):
+    """phi_k(m grid L) by the addition rule from phi(grid L) against a matrix exponential of its own,
+    for every multiple a run uses (up to 16: half steps to the top rung)."""
+    etd, _ = _etd(triana_pendulum, 60.0, grid=0.0625)
+    for m in range(2, 17):
+        got, ref = etd.phi(m * 0.0625), phi_functions(m * 0.0625 * etd.lin, 3)
+        for g, r in zip(got, ref):
+            assert np.abs(g - r).max() <= 1e-12 * np.abs(r).max(), m
+
+
+def test_dense_output_is_as_accurate_as_the_step(triana_pendulum):
+    """ETD4.dense: at tau = h it is the step's end to round-off; inside the step its error (against
+    a 1 ms reference) is within 3x the step's own local error (measured 0.9x at h = 0.2 s, 2.2x at
+    0.1 s: order 3 inside, 4 at the end) and falls with h. From a 5 deg nutation with a pendulum
+    kicked (a strongly nonlinear remainder; at the time-constant runs' 0.05 deg it is 1e4x smaller)."""
+    sm = triana_pendulum
+    etd, eq = _etd(sm, 60.0)
+    q0, v0 = eq.initial_state(sm, 5.0)
+    v0 = v0.copy()
+    v0[6:9] += [0.3, -0.2, 0.5]
+
+    def reference(t):
+        q, v = q0, v0
+        n = int(round(t / 1e-3))
+        for _ in range(n):
+            q, v, _ = etd.step(q, v, t / n)
+        return q, v
+
+    worst = {}
+    for h in (0.2, 0.1):
+        end = etd.step(q0, v0, h)[:2]
+        inside = {th: etd.dense(th * h) for th in (0.25, 0.5, 0.75)}
+        assert _distance(sm, etd.dense(h), end) < 1e-14
+        step_error = _distance(sm, end, reference(h))
+        worst[h] = max(_distance(sm, inside[th], reference(th * h)) for th in inside)
+        assert worst[h] <= 3 * step_error, (h, worst[h], step_error)
+    assert worst[0.2] / worst[0.1] > 4  # local error of order >= 2 in h (measured ~5.5)
+
+
+def test_samples_inside_long_steps_match_short_steps():
+    """A default error-controlled etd4 run of the Triana pendulum at 0.05 deg takes steps of four
+    sample intervals; its samples agree with a run whose steps stop at every sample to 1e-5 of the
+    deviation from steady spin, and so does the fitted tau (to 1e-6)."""
+    sm = sp.load("triana_pendulum")
+    spin = SteadySpin.from_rpm(sm, 60.0)
+    opts = dict(nutation_deg=0.05, duration=30.0, rtol=1e-4, start="mode", stop_growth=None)
+    long = SIM.simulate_spin(spin, **opts)
+    assert long.integrator == "etd4" and long.dt >= 4 * (2 * math.pi / spin.w / 8) - 1e-12
+    real = SIM.ETD_HIGHEST
+    try:
+        SIM.ETD_HIGHEST = 0
+        short = SIM.simulate_spin(spin, **opts)
+    finally:
+        SIM.ETD_HIGHEST = real
+    assert short.dt <= 2 * math.pi / spin.w / 8 + 1e-12 and np.array_equal(long.t, short.t)
+    deviation = np.abs(short.v - spin.equilibrium.v).max()
+    assert np.abs(long.v - short.v).max() < 1e-5 * deviation  # measured 2.2e-6 (rtol 1e-4)
+    assert fit_history(long).tau_s == pytest.approx(fit_history(short).tau_s, rel=1e-6)
+
+
+def test_the_ladder_keeps_an_accepted_rung():
+    """An accepted step near its tolerance keeps its rung (the error estimate swings with the
+    nutation's phase); a small ratio climbs one rung; a rejected step drops at least one."""
+    lad = StepLadder(0.125, 100.0, 3, highest=3)
+    lad.start(0.25)
+    assert lad.level == 1
+    assert lad.judge(1, 0.9) and lad.level == 1
+    assert lad.judge(1, 1e-3) and lad.level == 2
+    assert not lad.judge(2, 2.0) and lad.level <= 1
+    lad.n = 8 * lad.ticks_per_sample  # a step of 4 samples just ended at t = 1 s
+    assert lad.inside(0.5) == ((0.125, 0.625), (0.25, 0.75), (0.375, 0.875))
+    assert lad.inside(0.125) == () and lad.inside(0.0625) == ()
+
+
+def test_auto_takes_etd4_for_small_error_controlled_runs(triana_pendulum):
+    """etd4 on a non-stiff stack only for an error-controlled run from within ETD_SMALL_DEG; rk8 for
+    larger nutation, a fixed step, no tolerance or a run from a given state."""
+    lin = sp.linearize(triana_pendulum, 60.0)
+    w = 2 * math.pi
+    assert choose_integrator("auto", lin, w, None, 1e-4, 0.05) == "etd4"
+    assert choose_integrator("auto", lin, w, None, 1e-4, ETD_SMALL_DEG * 2) == "rk8"
+    assert choose_integrator("auto", lin, w, None, None, 0.05) == "rk8"
+    assert choose_integrator("auto", lin, w, 0.01, 1e-4, 0.05) == "rk8"
+    assert choose_integrator("auto", lin, w, None, 1e-4) == "rk8"  # from a given state
+    assert sp.time_constant(triana_pendulum, 60.0, "simulate").detail[1].integrator == "etd4"
+
+
+def _integration_share(hist):
+    q = energy_deviation(hist)
+    sel = hist.t >= hist.t[0] + ENERGY_SKIP * (hist.t[-1] - hist.t[0])
+    return integration_error(hist.t[sel], q[sel], hist.dissipation[sel])
+
+
+@pytest.mark.parametrize("name, dt", [("triana_pendulum", 0.05), ("triana_slug", 0.1)])
+def test_the_integration_check_measures_a_coarse_integrator(name, dt):
+    """At 20 rpm the Triana stack grows so slowly (tau = 1e5 s) that over 40 s log Q moves by 7e-4:
+    classical rk4 at a fixed, stable but coarse step drifts Q and moves the fitted 1/tau by 0.2% and
+    0.04%, which the block scatter cannot see. The integration check measures that shift to 10%
+    (measured: 1%), and with it in the error bar the answer is within two standard errors of linear;
+    at the default (error-controlled) step the check is below 1e-4 of 1/tau."""
+    spin = SteadySpin.from_rpm(sp.load(name), 20.0)
+    lin = spin.linearize()
+    opts = dict(nutation_deg=0.05, duration=40.125, start="mode", stop_growth=None)
+    coarse = SIM.simulate_spin(spin, dt=dt, integrator="rk4", **opts)
+    fit = fit_history(coarse, slowest_decay=lin.slowest_decay)
+    shift = 1 / fit.tau_s - 1 / lin.tau_s
+    assert abs(shift) * lin.tau_s > 3e-4  # a real integrator error
+    assert _integration_share(coarse) == pytest.approx(abs(shift), rel=0.1)
+    assert abs(fit.tau_s - lin.tau_s) <= 2 * fit.tau_err_s
+    fine = SIM.simulate_spin(spin, rtol=1e-4, **opts)
+    assert _integration_share(fine) * lin.tau_s < 1e-4
+
+
+def test_a_randomly_wrong_linear_part_stays_inside_the_error():
+    """(Review: etd4 at the default rtol moved with errors in L.) L perturbed entry by entry by 0.1%
+    and 1% at random on the generated damped stack and the Triana pendulum (both now run by etd4 at
+    the default): every tau stays within two standard errors of linear, and the integration check
+    sees what the perturbation costs."""
+    from slosh_pin.builder import Pendulum, core_for_totals, write_urdf
+    import tempfile
+    tanks = []
+    for i in range(2):
+        u = np.array([math.cos(math.pi * i + 0.3), math.sin(math.pi * i + 0.3), 0.0])
+        tanks.append(Pendulum(f"p{i}", f"bob{i}", tuple(0.45 * u + [0, 0, 0.6]), tuple(0.12 * u), 28.0,
+                              (0.04,) * 3, (4.0,) * 3, (50.0,) * 3))
+    core = core_for_totals("core", 1400.0, (0, 0, 0.6), (1000.0, 1050.0, 380.0), tanks)
+    with tempfile.TemporaryDirectory() as d:
+        path = f"{d}/damped.urdf"
+        open(path, "w").write(write_urdf("damped", core, tanks))
+        stacks = [(sp.load(path), 40.0), (sp.load("triana_pendulum"), 60.0)]
+    real = SIM.deviation_matrix
+    try:
+        for sm, rpm in stacks:
+            lin = sp.time_constant(sm, rpm)
+            for eps, seed in ((1e-3, 1), (1e-2, 2)):
+                rng = np.random.default_rng(seed)
+                SIM.deviation_matrix = (lambda a, xi, eps=eps, rng=rng:
+                                        real(a, xi) * (1 + eps * rng.standard_normal((len(a) + 6,) * 2)))
+                run = sp.time_constant(sm, rpm, "simulate")
+                assert run.detail[1].integrator == "etd4"
+                assert abs(run.tau_s - lin.tau_s) <= 2 * run.tau_err_s, (sm.name, eps, run.tau_s, lin.tau_s)
+    finally:
+        SIM.deviation_matrix = real
+
+
+def test_the_history_carries_the_dissipation(triana_slug, tmp_path):
+    """The dampers' power is recorded per sample (sum c omega^2 from the joint rates), saved and loaded;
+    a file without it loads, and its energy fit skips the integration check."""
+    from slosh_pin.history import History
+    h = sp.simulate(triana_slug, 60.0, nutation_deg=0.05, duration=20.0)
+    c = np.array([j.damping for j in triana_slug.slosh]).reshape(-1, 3)
+    assert h.dissipation == pytest.approx(np.einsum("njk,jk,njk->n", h.joint_rates, c, h.joint_rates), rel=1e-12)
+    h.save(tmp_path / "run.npz")
+    back = History.load(tmp_path / "run.npz")
+    assert np.array_equal(back.dissipation, h.dissipation) and fit_history(back).tau_s == fit_history(h).tau_s
+    with np.load(tmp_path / "run.npz") as f:
+        old = {k: f[k] for k in f.files if k != "dissipation"}
+    np.savez_compressed(tmp_path / "old.npz", **old)
+    legacy = History.load(tmp_path / "old.npz")
+    assert legacy.dissipation is None and fit_history(legacy).observable == "energy"
