@@ -66,6 +66,15 @@ class LinearResult:
         return complex(self.eigenvalues[self.mode])
 
     @property
+    def tau_err_s(self) -> float:
+        """tau's rounding error bound (s): the nutation eigenvalue's (eigenvalue_error) carried to
+        tau = 1 / Re(lambda), err / Re(lambda)^2; NaN without eigenvalue errors."""
+        if self.eigenvalue_error is None:
+            return math.nan
+        rate = 1.0 / self.tau_s if self.tau_s else math.inf
+        return float(self.eigenvalue_error[self.mode] / rate ** 2) if rate else math.inf
+
+    @property
     def unstable_modes(self) -> np.ndarray:
         """Indices of the growing modes other than the nutation (and its conjugate) and the zero modes
         of symmetry directions (|lambda| <= ZERO_RTOL w): Re(lambda) > min(UNSTABLE_RTOL w,

@@ -44,10 +44,11 @@ DEFAULT_RTOL = 1e-4
 #: keeps energy and momentum within the health tolerances of long runs with large nutation.
 ATOL_FRACTION = 1e-4
 
-#: etd4's largest step: 2^ETD_HIGHEST sample intervals (one spin at the default 8 samples per spin);
+#: etd4's largest step: 2^ETD_HIGHEST sample intervals (two spins at the default 8 samples per spin);
 #: the samples inside a longer step come from its dense output (ETD4.dense), so the history keeps
-#: its sample rate whatever the step.
-ETD_HIGHEST = 3
+#: its sample rate whatever the step. Time-constant runs reach it on most stacks; at 4 spins the dense
+#: samples (order 3 inside the step) added ripple to the fit of a products-of-inertia stack (measured).
+ETD_HIGHEST = 4
 
 
 
@@ -406,10 +407,18 @@ def _progress(progress: bool, duration: float, name: str):
 MAX_REJECTED = 40
 
 
+#: The caller's stop rule is checked at sample counts growing by this factor (from 64): a check (a fit
+#: of the whole history) costs as much as simulating 5-10 samples, and fewer looks at a fluctuating
+#: error estimate are less likely to stop on a lucky one. At most 20% more samples than needed
+#: (measured on the benchmark's stacks: the same simulated time to within 10% as checks every 5%,
+#: with a quarter of the checks).
+CHECK_GROWTH = 1.2
+
+
 class _Stops:
     """The early stops checked at every recorded sample: the nutation left the stop_growth window, or
-    the caller's ``stop(history)`` (checked at sample counts growing by 5%: the fit costs more than a
-    step) says the run has what it needs."""
+    the caller's ``stop(history)`` (checked at sample counts growing by CHECK_GROWTH) says the run has
+    what it needs."""
 
     def __init__(self, rec, stop_growth, stop, bar):
         self.rec, self.stop_growth, self.stop, self.bar = rec, stop_growth, stop, bar
@@ -425,7 +434,7 @@ class _Stops:
             if ratio > self.stop_growth or ratio < 1.0 / self.stop_growth:
                 return True
         if self.stop is not None and rec.count >= self.next_check:
-            self.next_check = int(rec.count * 1.05) + 1
+            self.next_check = int(rec.count * CHECK_GROWTH) + 1
             return bool(self.stop(rec.snapshot()))
         return False
 

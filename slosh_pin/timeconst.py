@@ -99,10 +99,7 @@ def time_constant(sm: SloshModel, rpm: float = 60.0, method: str = "linear", **s
 
 
 def _linear(spin: SteadySpin, lin) -> TimeConstant:
-    err = lin.eigenvalue_error[lin.mode] if lin.eigenvalue_error is not None else math.nan
-    rate = 1.0 / lin.tau_s if lin.tau_s else math.inf
-    return TimeConstant("linear", spin.rpm, lin.tau_s, lin.frequency_rad_s, lin,
-                        float(err / rate**2) if rate else math.inf)
+    return TimeConstant("linear", spin.rpm, lin.tau_s, lin.frequency_rad_s, lin, lin.tau_err_s)
 
 
 def time_constant_at(spin: SteadySpin, method: str = "linear", nutation_deg: float | None = None,
@@ -129,7 +126,7 @@ def time_constant_at(spin: SteadySpin, method: str = "linear", nutation_deg: flo
     nutation = NUTATION_DEG if nutation_deg is None else nutation_deg
     sim_options.setdefault("start", START)
     if sim_options.get("dt") is None and sim_options.get("rtol") is None:
-        # error-controlled steps: etd4 on a stiff stack, adaptive rk8 (nothing taken from L) elsewhere
+        # error-controlled steps (etd4 from a small start or on a stiff stack, adaptive rk8 elsewhere)
         sim_options["rtol"] = DEFAULT_RTOL
     hist = simulate_spin(spin, nutation_deg=nutation,
                          duration=SIM_DURATION if duration is None else duration, stop=stop, **sim_options)

@@ -102,6 +102,8 @@ def test_fast_path_is_the_full_path(three_tank, names):
         assert a["error"] == b["error"] == ""
         assert a["tau_s"] == pytest.approx(b["tau_s"], rel=1e-9)
         assert a["frequency_rad_s"] == pytest.approx(b["frequency_rad_s"], rel=1e-9)
+        # the rounding bound of tau travels too (it was NaN on fast rows): the same matrix, the same bound
+        assert 0 < a["tau_err_s"] < 1e-6 * abs(a["tau_s"]) and a["tau_err_s"] == pytest.approx(b["tau_err_s"], rel=1e-3)
     assert len(fast._cache) == 1 and fast._cache[(60.0, ())] is not None  # one equilibrium served all
 
 

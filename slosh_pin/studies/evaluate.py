@@ -62,7 +62,7 @@ class AffineLinear:
         lin = linear_result(self.sm, self.eq, a, self.dyn)
         if lin.unstable_modes.size:
             return None
-        return {"tau_s": lin.tau_s, "tau_err_s": math.nan, "frequency_rad_s": lin.frequency_rad_s,
+        return {"tau_s": lin.tau_s, "tau_err_s": lin.tau_err_s, "frequency_rad_s": lin.frequency_rad_s,
                 "deflection_deg": self.deflection, "error": ""}
 
 
