@@ -140,6 +140,34 @@ class Hang(Study):
         return super()._run(values)
 
 
+class Spin(Study):
+    """A study whose point 61 rpm hangs in Python code (a busy loop: what a stuck simulation is)."""
+
+    def _run(self, values):
+        if values == (61.0,):
+            end = time.monotonic() + 60
+            while time.monotonic() < end:
+                pass
+        return super()._run(values)
+
+
+def test_point_timeout_on_dask_worker_threads(triana_pendulum):
+    """(Was silently ignored: Dask runs tasks in threads, where no SIGALRM arrives.) On a local
+    cluster of worker threads the hanging point is marked timed out and the others are the serial
+    answers."""
+    distributed = pytest.importorskip("distributed")
+    study = Spin(triana_pendulum, ["rpm"])
+    points = [(60.0,), (61.0,), (62.0,)]
+    start = time.perf_counter()
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
+                                  dashboard_address=None) as cluster:
+        rows = run_dask(study, points, cluster.scheduler_address, timeout=0.5)
+    assert time.perf_counter() - start < 30
+    assert "timed out after 0.5 s" in rows[1]["error"] and math.isnan(rows[1]["tau_s"])
+    serial = run_serial(study, [points[0], points[2]])
+    assert [rows[0], rows[2]] == serial
+
+
 def test_point_timeout_marks_a_hanging_point(triana_pendulum):
     study = Hang(triana_pendulum, ["rpm"])
     points = [(60.0,), (61.0,), (62.0,)]

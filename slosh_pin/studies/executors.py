@@ -7,8 +7,11 @@ included) and a list of value tuples, and returns one row per point in order.
   BLAS thread each; each asks the kernel to end it when its parent dies (``PR_SET_PDEATHSIG`` on Linux)
   and checks its parent as it starts, so a killed sweep leaves no worker behind. A worker that dies
   loses only its own point (the others of its chunk are rerun alone).
-* ``point_timeout`` (s): a point still running after it is marked "timed out" and the study goes on
-  (a SIGALRM in the process running the point: Python code is interrupted, one long C call is not).
+* ``point_timeout`` (s): a point still running after it is marked "timed out" and the study goes on.
+  In a process's main thread (serial, local workers) a SIGALRM interrupts it; in any other thread (a
+  Dask worker runs its tasks in threads, where no signal arrives) a watchdog timer raises the timeout
+  in that thread (``PyThreadState_SetAsyncExc``). Either way Python code is interrupted, one long C
+  call only once it returns.
 * Dask: the scheduler must be one you trust: Dask's protocol is pickle, and unpickling runs code.
   A point whose worker dies (KilledWorker) is kept as a failed row; losing the scheduler itself is a
   SloshModelError, so no minimum is ever reported over a partial table.
@@ -55,19 +58,49 @@ def _on_alarm(signum, frame):
     raise PointTimeout
 
 
+def _timed_out(timeout: float) -> dict:
+    return failed(f"timed out after {timeout:g} s (--point-timeout)")
+
+
 def run_point(study: Study, values, timeout: float | None = None) -> dict:
-    """``study.run(values)``, marked as timed out after ``timeout`` s (main thread only)."""
-    if not timeout or threading.current_thread() is not threading.main_thread():
+    """``study.run(values)``, marked as timed out after ``timeout`` s (module doc)."""
+    if not timeout:
         return study.run(values)
+    if threading.current_thread() is not threading.main_thread():
+        return _run_watched(study, values, timeout)
     old = signal.signal(signal.SIGALRM, _on_alarm)
     signal.setitimer(signal.ITIMER_REAL, timeout)
     try:
         return study.run(values)
     except PointTimeout:
-        return failed(f"timed out after {timeout:g} s (--point-timeout)")
+        return _timed_out(timeout)
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0)
         signal.signal(signal.SIGALRM, old)
+
+
+def _run_watched(study: Study, values, timeout: float) -> dict:
+    """run_point off the main thread: a timer thread raises PointTimeout in this one after ``timeout``
+    s, unless the point has finished (the lock orders the two, so a finished point is never hit)."""
+    target, lock, done = threading.get_ident(), threading.Lock(), []
+
+    def fire():
+        with lock:
+            if not done:
+                ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(target), ctypes.py_object(PointTimeout))
+
+    timer = threading.Timer(timeout, fire)
+    timer.daemon = True
+    try:
+        timer.start()
+        try:
+            return study.run(values)
+        finally:
+            with lock:
+                done.append(True)
+            timer.cancel()
+    except PointTimeout:  # raised in the point, or (fired just before it finished) in the finally above
+        return _timed_out(timeout)
 
 
 def _init_worker(study: Study, parent: int) -> None:
