@@ -64,15 +64,29 @@ def expm(a: np.ndarray) -> np.ndarray:
     return r
 
 
+_BLAS = []  # the process's ThreadpoolController, made on first use (it inspects the loaded libraries: 0.3 ms)
+
+
+def _one_blas_thread():
+    """A context running BLAS on one thread (10 us to enter). The phi-functions' exponential is a few
+    dense products of up to ~150 x 150: on a loaded 2-core machine multithreaded OpenBLAS made it
+    2-10x slower (an independent review measured 96-614 ms per run against 55 ms on one thread)."""
+    if not _BLAS:
+        from threadpoolctl import ThreadpoolController
+        _BLAS.append(ThreadpoolController())
+    return _BLAS[0].limit(limits=1, user_api="blas")
+
+
 def phi_functions(z: np.ndarray, kmax: int) -> list[np.ndarray]:
     """[phi_0(Z), ..., phi_kmax(Z)] for a square matrix Z: phi_0 = exp, phi_{k+1}(Z) = Z^-1 (phi_k - 1/k!),
-    as the first block row of exp([[Z, I, 0..], [0, 0, I, ..], ..., [0 .. 0]])."""
+    as the first block row of exp([[Z, I, 0..], [0, 0, I, ..], ..., [0 .. 0]]) (on one BLAS thread)."""
     n = len(z)
     big = np.zeros(((kmax + 1) * n, (kmax + 1) * n))
     big[:n, :n] = z
     for k in range(kmax):
         big[k * n:(k + 1) * n, (k + 1) * n:(k + 2) * n] = np.eye(n)
-    e = expm(big)
+    with _one_blas_thread():
+        e = expm(big)
     return [e[:n, k * n:(k + 1) * n] for k in range(kmax + 1)]
 
 

@@ -16,6 +16,12 @@ hundreds of seconds. Its error has four parts: the block scatter (below), how fa
 window's second half differs from the whole window's (a decaying start-up transient biases the earlier
 part more), a bound on a transient too slow for that to see (:func:`transient_error`), and the
 finite-amplitude bias (fitted when the run's amplitude grew enough to tell, else allowed for).
+What ripple log Q has is one tone: on the nutation mode Q = exp(2 t / tau) (A + B cos(2 w_n t + phi)),
+so in log Q a sinusoid at twice the nutation frequency of constant amplitude B / A (measured: the
+residual's spectrum is one peak at 2 w_n on every generated stack, 1e-4 to 3e-4 rms, nothing else
+above 1e-6). The fit solves for it (:func:`ripple_tone`: its frequency from the history, never from
+the linearisation) with the line; the block scatter then measures what is left, and a few nutation
+periods fix the slope to 1e-5.
 
 The residual of log(nutation) about its line is not white noise: it is a deterministic ripple at the
 nutation and spin frequencies plus the slosh transients. An ordinary least-squares standard error
@@ -54,7 +60,8 @@ class Fit:
     BLOCKS blocks); small_amplitude_tau_s: the fit of d log(theta)/dt = 1/tau + amplitude_rate theta^2
     (the limit the linearisation describes); rms_residual and ripple: rms and peak-to-peak of
     log(nutation) about the straight line (how well a line fits); blocks: their number; observable:
-    the nutation measure fitted, "angle" (the paper's) or "energy" (:func:`fit_energy`)."""
+    the nutation measure fitted, "angle" (the paper's) or "energy" (:func:`fit_energy`); tone_rad_s: the
+    frequency of the ripple the energy fit removed (:func:`ripple_tone`; NaN: none)."""
     tau_s: float
     theta0: float
     t_start: float
@@ -67,6 +74,7 @@ class Fit:
     amplitude_rate: float = 0.0
     small_amplitude_tau_s: float = math.nan
     observable: str = "angle"
+    tone_rad_s: float = math.nan
 
     @property
     def rate_per_s(self) -> float:
@@ -275,7 +283,7 @@ def transient_error(t0: float, y0: float, t_start: float, t_end: float, rate: fl
     return TRANSIENT_SAFETY * eps * min(0.5 * g, 1.0 / max(t_end - t_start, 1e-300))
 
 
-def integration_error(t: np.ndarray, q_dev: np.ndarray, power: np.ndarray) -> float:
+def integration_error(t: np.ndarray, q_dev: np.ndarray, power: np.ndarray, tone: float = math.nan) -> float:
     """The integrator's own share of the fitted slope of log sqrt|Q| (1/s), read from the history.
 
     The dampers are the only sink, so dQ/dt = -P exactly (P = sum c omega^2, the recorded
@@ -284,11 +292,61 @@ def integration_error(t: np.ndarray, q_dev: np.ndarray, power: np.ndarray) -> fl
     integrator adds to 2 / tau, independently of the fit: an error the block scatter cannot see (a
     smooth drift of Q, e.g. a slowly growing stack whose log Q changes by 1e-3 over the run, where a
     Q error of 1e-6 from the steps is 0.1% of the rate). The quadrature's own error oscillates with
-    the nutation ripple; it does not add a secular slope."""
+    the nutation ripple (P / Q ripples at the same tone as log Q: ``tone``, rad/s, fitted out with the
+    slope when given); it does not add a secular slope."""
     flux = -power / q_dev
     balance = np.concatenate(([0.0], np.cumsum(0.5 * (flux[1:] + flux[:-1]) * np.diff(t))))
     r = np.log(np.abs(q_dev / q_dev[0])) - balance
-    return 0.5 * abs(_line(t, r)[1])
+    slope = _with_tone(t, r, tone)[1][1] if math.isfinite(tone) else _line(t, r)[1]
+    return 0.5 * abs(float(slope))
+
+
+#: The energy fit removes a tone only when the window holds at least this many of its periods (a slower
+#: one is too close to the line itself to tell apart).
+TONE_MIN_PERIODS = 3.0
+#: Zero padding of the residual's spectrum that finds the tone (then refined by least squares).
+TONE_PADDING = 4
+
+
+def _with_tone(t: np.ndarray, y: np.ndarray, omega: float) -> tuple[float, np.ndarray]:
+    """(residual sum of squares, coefficients (a, rate, c, s)) of y = a + rate (t - mean t) +
+    c cos(omega t) + s sin(omega t) by least squares."""
+    x = np.column_stack((np.ones_like(t), t - t.mean(), np.cos(omega * t), np.sin(omega * t)))
+    beta = np.linalg.lstsq(x, y, rcond=None)[0]
+    r = y - x @ beta
+    return float(r @ r), beta
+
+
+def ripple_tone(t: np.ndarray, y: np.ndarray) -> tuple[float, float, float] | None:
+    """(omega rad/s, c, s): the sinusoid c cos(omega t) + s sin(omega t) that, fitted together with a
+    line, leaves y's smallest residual, among frequencies the window holds TONE_MIN_PERIODS periods of
+    and the samples resolve (below Nyquist); None for too short a window. Found as the peak of the
+    line residual's zero-padded, Hann-windowed spectrum, refined by golden-section search over one
+    padded bin either side. t must be evenly spaced (a run's samples)."""
+    n = len(t)
+    span = float(t[-1] - t[0])
+    if n < 16 or span <= 0:
+        return None
+    dt = span / (n - 1)
+    _, _, r = _line(t, y)
+    m = TONE_PADDING * n
+    spec = np.abs(np.fft.rfft(r * np.hanning(n), m))
+    freqs = 2 * np.pi * np.fft.rfftfreq(m, dt)
+    band = (freqs >= TONE_MIN_PERIODS * 2 * np.pi / span) & (freqs < 0.95 * np.pi / dt)
+    if not band.any():
+        return None
+    k = int(np.flatnonzero(band)[np.argmax(spec[band])])
+    step = freqs[1]
+    lo, hi = max(freqs[k] - step, TONE_MIN_PERIODS * 2 * np.pi / span), freqs[k] + step
+    for _ in range(30):  # golden section: the bracket shrinks to 1e-6 of a bin
+        m1, m2 = lo + 0.381966 * (hi - lo), lo + 0.618034 * (hi - lo)
+        if _with_tone(t, y, m1)[0] < _with_tone(t, y, m2)[0]:
+            hi = m2
+        else:
+            lo = m1
+    omega = 0.5 * (lo + hi)
+    beta = _with_tone(t, y, omega)[1]
+    return omega, float(beta[2]), float(beta[3])
 
 
 def fit_energy(t: np.ndarray, q_dev: np.ndarray, nutation: np.ndarray, t_start: float | None = None,
@@ -309,19 +367,24 @@ def fit_energy(t: np.ndarray, q_dev: np.ndarray, nutation: np.ndarray, t_start: 
     qs = q[sel]
     if not (np.all(qs > 0) or np.all(qs < 0)) or np.min(np.abs(qs)) <= ENERGY_FLOOR * abs(energy_scale):
         return None
-    ts, ys = t[sel], 0.5 * np.log(np.abs(qs))
-    kappa = float(np.median(np.exp(2 * ys) / np.maximum(nut[sel], 1e-300) ** 2))  # |Q| per rad^2
-    theta = np.exp(ys) / math.sqrt(kappa) if kappa > 0 else np.exp(ys)
-    intercept, rate, resid = _line(ts, ys)
+    ts, raw = t[sel], 0.5 * np.log(np.abs(qs))
+    kappa = float(np.median(np.exp(2 * raw) / np.maximum(nut[sel], 1e-300) ** 2))  # |Q| per rad^2
+    theta = np.exp(raw) / math.sqrt(kappa) if kappa > 0 else np.exp(raw)
+    resid = _line(ts, raw)[2]  # how well a straight line alone fits (ripple, rms_residual)
+    tone = ripple_tone(ts, raw)
+    ys = raw - (tone[1] * np.cos(tone[0] * ts) + tone[2] * np.sin(tone[0] * ts)) if tone else raw
+    intercept, rate, _ = _line(ts, ys)
     err_block, nb = block_error(ts, ts, ys, False) if sel.sum() >= ENERGY_MIN_SAMPLES else (math.inf, 0)
     late = ts >= 0.5 * (ts[0] + ts[-1])
     conv = abs(rate - _line(ts[late], ys[late])[1]) if late.sum() >= 5 else math.inf
     conv *= slow_transient_gain(slowest_decay, rate, 0.5 * (ts[-1] - ts[0]))
     y0 = 0.5 * math.log(max(abs(float(q[0])), 1e-300))
+    if tone:
+        y0 -= tone[1] * math.cos(tone[0] * float(t[0])) + tone[2] * math.sin(tone[0] * float(t[0]))
     parts = [err_block, conv, transient_error(float(t[0]), y0, float(t_start), float(t_end), rate, intercept,
                                               slowest_decay)]
     if power is not None:
-        parts.append(integration_error(ts, qs, np.asarray(power, float)[sel]))
+        parts.append(integration_error(ts, qs, np.asarray(power, float)[sel], tone[0] if tone else math.nan))
     small, amp = rate, 0.0
     lever = (theta[-1] / theta[0]) ** 2
     if max(lever, 1.0 / lever) >= AMPLITUDE_LEVER:
@@ -335,7 +398,8 @@ def fit_energy(t: np.ndarray, q_dev: np.ndarray, nutation: np.ndarray, t_start: 
     a0 = float(np.mean(np.log(theta))) - rate * float(ts.mean())
     return Fit(math.inf if rate == 0 else 1.0 / rate, math.exp(a0), float(t_start), float(t_end),
                float(np.sqrt(np.mean(resid ** 2))), float(err / rate ** 2) if rate else math.inf, float(err),
-               float(resid.max() - resid.min()), nb, amp, math.inf if small == 0 else 1.0 / small, "energy")
+               float(resid.max() - resid.min()), nb, amp, math.inf if small == 0 else 1.0 / small, "energy",
+               tone[0] if tone else math.nan)
 
 
 def fit_history(history, t_start: float | None = None, t_end: float | None = None,

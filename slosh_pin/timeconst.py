@@ -8,6 +8,7 @@ nutation angle to grow by e; negative tau means the nutation decays (oblate stac
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
@@ -40,6 +41,10 @@ NUTATION_DEG = 0.05
 #: not rung, so no start-up transient to wait out: a lightly damped tank's would last minutes), or
 #: "rate", the paper's transverse rate on the rigid stack (:data:`slosh_pin.simulate.STARTS`).
 START = "mode"
+#: Fewest samples per spin a simulated time constant takes (Nyquist for the ripple of log Q, at twice
+#: the body-frame nutation frequency, which is below twice the spin rate; an independent review found
+#: the integration check aliased to a 200% error at 1.2 samples per spin).
+MIN_SAMPLES_PER_SPIN = 4.0
 #: Options only method="simulate" reads (a linear time constant refuses them rather than ignore them).
 SIMULATE_ONLY = ("nutation_deg", "duration", "precision", "dt", "integrator", "rtol", "samples_per_spin",
                  "stop_growth", "q0", "v0", "start")
@@ -120,6 +125,13 @@ def time_constant_at(spin: SteadySpin, method: str = "linear", nutation_deg: flo
             raise SloshModelError(f"{spin.sm.source}: {', '.join(given)}: only method='simulate' uses "
                                   f"{'it' if len(given) == 1 else 'them'} (the linear time constant has no run)")
         return _linear(spin, lin)
+    spins = sim_options.get("samples_per_spin")
+    if spins is not None and not (isinstance(spins, numbers.Real) and not isinstance(spins, bool)
+                                  and spins >= MIN_SAMPLES_PER_SPIN):
+        raise SloshModelError(
+            f"{spin.sm.source}: samples_per_spin={spins!r}: a simulated time constant needs at least "
+            f"{MIN_SAMPLES_PER_SPIN:g} (the fitted ripple is at twice the body-frame nutation frequency, "
+            "up to twice the spin rate: fewer samples fold it into the fitted slope and its error)")
     if precision is not None and not 0 < precision < 1:
         raise SloshModelError(f"{spin.sm.source}: precision={precision!r}: must be in (0, 1)")
     stop = precise_enough(precision or PRECISION, lin.slowest_decay) if duration is None else None

@@ -118,20 +118,25 @@ def test_sigterm_stops_a_sweep_and_leaves_nothing(tmp_path):
 
 
 def test_sweep_and_worst_take_the_fit_options(three, tmp_path, capsys):
-    """--precision, --rtol and --start reach every simulated point: a looser precision stops each run
-    sooner (two standard errors within it), and worst refuses them with --method linear."""
+    """--precision, --rtol and --start reach every simulated point: each row is the API's own answer
+    with those options, bit for bit; a precision the runs cannot reach (1e-4: below the 0.05 deg
+    finite-amplitude allowance) runs them to the cap and gives other taus than 4e-3, whose rows have
+    two standard errors within it; worst refuses them with --method linear."""
     rows = {}
-    for prec in ("1e-3", "4e-3"):
+    for prec in ("1e-4", "4e-3"):
         out = tmp_path / prec
         rc, _, err = cli(capsys, "sweep", three, "--vary", "rpm=40,60", "--method", "simulate", "--workers", 1,
                          "--precision", prec, "--rtol", "1e-5", "--start", "rate", "--out", out)
         assert rc == 0, err
         (csv_path,) = out.glob("*.csv")
         rows[prec] = list(csv.DictReader(csv_path.open()))
+        sm = sp.load(three)
+        for r in rows[prec]:
+            direct = sp.time_constant(sm, float(r["rpm"]), "simulate", precision=float(prec), rtol=1e-5,
+                                      start="rate")
+            assert float(r["tau_s"]) == direct.tau_s and float(r["tau_err_s"]) == direct.tau_err_s
     for r in rows["4e-3"]:
         assert 2 * float(r["tau_err_s"]) <= 4e-3 * abs(float(r["tau_s"])) * 1.0001
-    loose = sum(float(r["tau_err_s"]) / abs(float(r["tau_s"])) for r in rows["4e-3"])
-    tight = sum(float(r["tau_err_s"]) / abs(float(r["tau_s"])) for r in rows["1e-3"])
-    assert tight < loose
+    assert all(a["tau_s"] != b["tau_s"] for a, b in zip(rows["1e-4"], rows["4e-3"]))
     rc, _, err = cli(capsys, "worst", three, "--over", "rpm=40:60", "--start", "mode")
     assert rc == 2 and "--start only applies to --method simulate" in err

@@ -123,3 +123,13 @@ def test_deflections_below_1e_9_deg_print_as_0(tmp_path, capsys):
             assert f"{name} turned {shown} deg" in text
         assert "e-1" not in text  # no 1e-10-ish residue anywhere
     assert shown_deg(7.537e-17) == 0.0 and shown_deg(-3e-10) == 0.0 and shown_deg(2e-9) == 2e-9
+
+
+def test_json_records_the_tolerance_the_run_used(capsys):
+    """(Found by review: --json said rtol null when the default was used.) The simulate options record
+    the tolerance actually used: the default, or the one given."""
+    from slosh_pin.simulate import DEFAULT_RTOL
+    for extra, want in (([], DEFAULT_RTOL), (["--rtol", "1e-5"], 1e-5)):
+        assert main(["timeconst", "triana_slug", "--method", "simulate", "--json", *extra]) == 0
+        opts = json.loads(capsys.readouterr().out)["options"]
+        assert opts["rtol"] == want and opts["integrator"] == "etd4" and opts["simulated_s"] > 0

@@ -229,3 +229,41 @@ def test_a_mode_start_that_moves_the_momentum_is_not_taken(triana_pendulum):
     q_bad, v_bad = spin.mode_state(0.05)
     q_rate, v_rate = spin.initial_state(0.05)
     assert np.array_equal(q_bad, q_rate) and np.array_equal(v_bad, v_rate)
+
+
+def test_ripple_tone_is_found_and_removed():
+    """fit.ripple_tone on a synthetic log Q (a line, a 2e-4 tone at an off-grid frequency, 1e-7 noise):
+    the frequency to 1e-5, the amplitude to 1e-3, and the slope with it removed 50x closer than the
+    straight line's; on a line with noise alone, removing the 'tone' found moves the slope by less
+    than the slope's own block error."""
+    from slosh_pin.fit import _line, block_error, ripple_tone
+    rng = np.random.default_rng(7)
+    t = np.arange(0.0, 12.0, 0.125)
+    omega, rate = 7.9137, 2.9e-3
+    base = 0.3 + rate * t + 1e-7 * rng.standard_normal(len(t))
+    y = base + 2e-4 * np.cos(omega * t + 0.4)
+    w, c, s = ripple_tone(t, y)
+    assert w == pytest.approx(omega, rel=1e-5) and math.hypot(c, s) == pytest.approx(2e-4, rel=1e-3)
+    removed = _line(t, y - c * np.cos(w * t) - s * np.sin(w * t))[1]
+    assert abs(removed - rate) < abs(_line(t, y)[1] - rate) / 50  # measured 100x: the noise floor
+    w0, c0, s0 = ripple_tone(t, base)
+    plain = _line(t, base)[1]
+    assert abs(_line(t, base - c0 * np.cos(w0 * t) - s0 * np.sin(w0 * t))[1] - plain) < block_error(t, t, base, False)[0]
+
+
+@pytest.mark.parametrize("name", ["three_tanks_poi", "offaxis_slug"])
+def test_the_coning_ripple_is_fitted_from_the_history(generated, name):
+    """Elliptical coning: the energy fit's removed tone is at twice the nutation frequency (found from
+    the history alone: 1e-3 of the linear frequency), and so 8 s of simulation give tau within two
+    standard errors of linear and an error 10x below the straight line's block error alone."""
+    from slosh_pin.fit import ENERGY_SKIP, block_error
+    sm, rpm = generated[name]
+    lin = sp.linearize(sm, rpm)
+    h = sp.simulate(sm, rpm, nutation_deg=0.05, duration=8.0, rtol=1e-4, start="mode", stop_growth=None)
+    fit = fit_history(h, slowest_decay=lin.slowest_decay)
+    assert fit.tone_rad_s == pytest.approx(2 * lin.frequency_rad_s, rel=1e-3)
+    assert abs(fit.tau_s - lin.tau_s) <= 2 * fit.tau_err_s
+    sel = h.t >= ENERGY_SKIP * h.t[-1]
+    ys = 0.5 * np.log(np.abs(energy_deviation(h)[sel]))
+    line_only = block_error(h.t[sel], h.t[sel], ys, False)[0] * lin.tau_s
+    assert fit.relative_error < line_only / 10, (fit.relative_error, line_only)

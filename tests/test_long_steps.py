@@ -190,3 +190,18 @@ def test_the_history_carries_the_dissipation(triana_slug, tmp_path):
     np.savez_compressed(tmp_path / "old.npz", **old)
     legacy = History.load(tmp_path / "old.npz")
     assert legacy.dissipation is None and fit_history(legacy).observable == "energy"
+
+
+@pytest.mark.parametrize("spins", [1.2027, 3.9, "8"])
+def test_too_few_samples_for_a_time_constant_are_refused(triana_slug, spins):
+    """(Found by review: at 1.2 samples per spin the ripple aliased into the integration check, a 200%
+    error bar and a 600 s run.) Fewer than 4 samples per spin (Nyquist for the ripple at up to twice
+    the spin rate), or a non-number, is one line; 4 and more run."""
+    with pytest.raises(sp.SloshModelError, match=r"samples_per_spin=.*at least 4"):
+        sp.time_constant(triana_slug, 60.0, "simulate", samples_per_spin=spins)
+
+
+def test_four_samples_per_spin_give_the_default_answer(triana_slug):
+    lin = sp.time_constant(triana_slug, 60.0)
+    run = sp.time_constant(triana_slug, 60.0, "simulate", samples_per_spin=4)
+    assert abs(run.tau_s - lin.tau_s) <= 2 * run.tau_err_s
