@@ -142,6 +142,7 @@ class ETD4:
         if self.lin.shape != (2 * self.nv, 2 * self.nv):
             raise ValueError(f"L must be {2 * self.nv} x {2 * self.nv}, got {self.lin.shape}")
         self.chart = LieChart(model)
+        self._dq = np.zeros(self.nv)  # the joints' chart step from q_eq (its base entries stay zero)
         self._cache: dict[float, _Coefficients] = {}
         self._phi: dict[float, list[np.ndarray]] = {}
         self.evaluations = 0
@@ -190,17 +191,19 @@ class ETD4:
         return c
 
     def rhs(self, z: np.ndarray) -> np.ndarray:
-        """F(z) = dz/dt (module doc)."""
+        """F(z) = dz/dt (module doc): (dv/dt, Jr(u_j)^-1 v_j, Jr(u_b)^-1 (v_b - exp(u_b)^-1 xi))."""
         nv = self.nv
         self.evaluations += 1
         v = self.v_eq + z[:nv]
-        uj, ub = z[nv:2 * nv - 6], z[2 * nv - 6:]
-        tangent = np.concatenate((ub, uj))
-        q = pin.integrate(self.model, self.q_eq, np.concatenate((np.zeros(6), uj)))
-        rel = v.copy()
-        rel[:6] -= pin.exp6(ub).actInv(self.xi_motion).vector
-        kin = self.chart(self.model, q, tangent, rel)
-        return np.concatenate((self.accel(q, v), kin[6:], kin[:6]))
+        dq = self._dq
+        dq[6:] = z[nv:2 * nv - 6]
+        q = pin.integrate(self.model, self.q_eq, dq)
+        base = pin.exp6(z[2 * nv - 6:])  # one exponential serves the drift and the base's chart
+        out = np.empty(2 * nv)
+        out[:nv] = self.accel(q, v)
+        self.chart.joints(dq[6:], v[6:], out[nv:2 * nv - 6])
+        out[2 * nv - 6:] = pin.Jlog6(base).dot(v[:6] - base.actInv(self.xi_motion).vector)
+        return out
 
     def remainder(self, z: np.ndarray) -> np.ndarray:
         """N(z) = F(z) - L z."""

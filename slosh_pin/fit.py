@@ -317,6 +317,36 @@ def _with_tone(t: np.ndarray, y: np.ndarray, omega: float) -> tuple[float, np.nd
     return float(r @ r), beta
 
 
+class _ToneSearch:
+    """The residual sum of squares of line + tone as a function of omega, in closed form: the line is
+    projected out of y once and of the two tone columns per omega, leaving a 2 x 2 solve (the search
+    evaluates it ~25 times per fit; the stopping rule fits at every check)."""
+
+    def __init__(self, t: np.ndarray, y: np.ndarray):
+        self.t = t
+        self.tc = t - t.mean()
+        self.sxx = float(self.tc @ self.tc)
+        self.r = y - y.mean() - (float(self.tc @ y) / self.sxx) * self.tc
+        self.rr = float(self.r @ self.r)
+
+    def _project(self, col: np.ndarray) -> np.ndarray:
+        return col - col.mean() - (float(self.tc @ col) / self.sxx) * self.tc
+
+    def rss(self, omega: float) -> float:
+        c, s = self._project(np.cos(omega * self.t)), self._project(np.sin(omega * self.t))
+        g11, g12, g22 = float(c @ c), float(c @ s), float(s @ s)
+        b1, b2 = float(c @ self.r), float(s @ self.r)
+        det = g11 * g22 - g12 * g12
+        if det <= 1e-12 * g11 * g22:
+            return self.rr
+        return self.rr - (g22 * b1 * b1 - 2 * g12 * b1 * b2 + g11 * b2 * b2) / det
+
+
+#: Golden-section steps of the tone's frequency search: the bracket (two padded bins) shrinks to
+#: 0.618^TONE_STEPS of itself, 1e-5 of a bin.
+TONE_STEPS = 24
+
+
 def ripple_tone(t: np.ndarray, y: np.ndarray) -> tuple[float, float, float] | None:
     """(omega rad/s, c, s): the sinusoid c cos(omega t) + s sin(omega t) that, fitted together with a
     line, leaves y's smallest residual, among frequencies the window holds TONE_MIN_PERIODS periods of
@@ -328,22 +358,28 @@ def ripple_tone(t: np.ndarray, y: np.ndarray) -> tuple[float, float, float] | No
     if n < 16 or span <= 0:
         return None
     dt = span / (n - 1)
-    _, _, r = _line(t, y)
+    search = _ToneSearch(t, y)
     m = TONE_PADDING * n
-    spec = np.abs(np.fft.rfft(r * np.hanning(n), m))
+    spec = np.abs(np.fft.rfft(search.r * np.hanning(n), m))
     freqs = 2 * np.pi * np.fft.rfftfreq(m, dt)
-    band = (freqs >= TONE_MIN_PERIODS * 2 * np.pi / span) & (freqs < 0.95 * np.pi / dt)
+    lowest = TONE_MIN_PERIODS * 2 * np.pi / span
+    band = (freqs >= lowest) & (freqs < 0.95 * np.pi / dt)
     if not band.any():
         return None
     k = int(np.flatnonzero(band)[np.argmax(spec[band])])
-    step = freqs[1]
-    lo, hi = max(freqs[k] - step, TONE_MIN_PERIODS * 2 * np.pi / span), freqs[k] + step
-    for _ in range(30):  # golden section: the bracket shrinks to 1e-6 of a bin
-        m1, m2 = lo + 0.381966 * (hi - lo), lo + 0.618034 * (hi - lo)
-        if _with_tone(t, y, m1)[0] < _with_tone(t, y, m2)[0]:
-            hi = m2
+    lo, hi = max(freqs[k] - freqs[1], lowest), freqs[k] + freqs[1]
+    g = 0.5 * (math.sqrt(5.0) - 1.0)
+    m1, m2 = hi - g * (hi - lo), lo + g * (hi - lo)
+    f1, f2 = search.rss(m1), search.rss(m2)
+    for _ in range(TONE_STEPS):
+        if f1 < f2:
+            hi, m2, f2 = m2, m1, f1
+            m1 = hi - g * (hi - lo)
+            f1 = search.rss(m1)
         else:
-            lo = m1
+            lo, m1, f1 = m1, m2, f2
+            m2 = lo + g * (hi - lo)
+            f2 = search.rss(m2)
     omega = 0.5 * (lo + hi)
     beta = _with_tone(t, y, omega)[1]
     return omega, float(beta[2]), float(beta[3])
@@ -433,12 +469,16 @@ STOP_SIGMAS = 2.0
 def precise_enough(rel_error: float = 1e-3, slowest_decay: float = math.inf):
     """The stopping rule of a simulate-and-fit run, for ``simulate(stop=...)``: True once the fit of the
     samples so far (:func:`fit_history`, with ``slowest_decay``) has STOP_SIGMAS standard errors of
-    1/tau within ``rel_error`` of 1/tau."""
+    1/tau within ``rel_error`` of 1/tau. ``stop.last``: (samples, fit) of its last fit, so the caller
+    need not fit the same history again."""
     def stop(history) -> bool:
         if len(history.t) < STOP_MIN_SAMPLES or not np.all(history.nutation > 0):
             return False
         try:
-            return STOP_SIGMAS * fit_history(history, slowest_decay=slowest_decay).relative_error <= rel_error
+            fit = fit_history(history, slowest_decay=slowest_decay)
         except SloshModelError:  # too few usable samples yet
             return False
+        stop.last = (len(history.t), fit)
+        return STOP_SIGMAS * fit.relative_error <= rel_error
+    stop.last = (0, None)
     return stop

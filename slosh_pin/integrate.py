@@ -70,15 +70,19 @@ class LieChart:
     def __call__(self, model: pin.Model, q: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
         out = np.empty_like(v)
         out[:6] = pin.Jlog6(pin.exp6(u[:6])).dot(v[:6])
+        self.joints(u[6:], v[6:], out[6:])
+        return out
+
+    def joints(self, u: np.ndarray, v: np.ndarray, out: np.ndarray) -> None:
+        """The joints' block: out = Jr(u_j)^-1 v_j for every spherical joint (u, v, out: 3 per joint)."""
         if self.n >= VECTORISE_FROM:
-            out[6:] = jr_inv_apply(u[6:].reshape(-1, 3), v[6:].reshape(-1, 3)).ravel()
+            out[:] = jr_inv_apply(u.reshape(-1, 3), v.reshape(-1, 3)).ravel()
         elif self.n:
             us, vs = u.tolist(), v.tolist()
             rows = []
-            for i in range(6, len(vs), 3):
+            for i in range(0, len(vs), 3):
                 rows += jr_inv_apply3(*us[i:i + 3], *vs[i:i + 3])
-            out[6:] = rows
-        return out
+            out[:] = rows
 
 
 class RKMK:

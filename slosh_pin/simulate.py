@@ -11,7 +11,7 @@ from .errors import SloshModelError, finite_numbers
 from .history import History
 from .expint import ETD4, deviation_matrix
 from .integrate import RKMK, AdaptiveRKMK, LieChart, tableau
-from .pivot import rotation_vectors
+from .pivot import rotation_vectors_and_energy
 from .progress import Progress
 from .spin import nutation_angle
 from .steady import SteadySpin
@@ -512,13 +512,18 @@ class _Recorder:
     def record(self, t: float, q: np.ndarray, v: np.ndarray) -> tuple[float, np.ndarray]:
         """Record the sample (t, q, v); returns its (energy, angular momentum) for the health check."""
         i, dyn = self.count, self.dyn
-        p, hw = dyn.momentum(q, v)
+        model, data = dyn.model, dyn.data
+        hg = pin.computeCentroidalMomentum(model, data, q, v)
+        hw = self.h[i]
+        hw[:] = hg.angular
+        self.p[i] = hg.linear
         self.t[i] = t
         self.nut[i] = nutation_angle(dyn.base_rotation(q).T @ hw, self.spin_axis)
         self.spin[i] = v[3:6] @ self.spin_axis
-        theta = rotation_vectors(self.pv, q)
-        self.e[i] = dyn.energy(q, v, theta)
-        self.h[i], self.p[i], self.th[i] = hw, p, theta
+        theta, spring = rotation_vectors_and_energy(self.pv, q)
+        # the centroidal momentum's pass left the link velocities in data: the kinetic energy reads them
+        self.e[i] = float(pin.computeKineticEnergy(model, data)) + spring
+        self.th[i] = theta
         om = v[self.iv]
         self.om[i] = om.reshape(-1, 3)
         self.power[i] = float(om @ (self.c * om))

@@ -142,7 +142,9 @@ def time_constant_at(spin: SteadySpin, method: str = "linear", nutation_deg: flo
         sim_options["rtol"] = DEFAULT_RTOL
     hist = simulate_spin(spin, nutation_deg=nutation,
                          duration=SIM_DURATION if duration is None else duration, stop=stop, **sim_options)
-    fit = fit_history(hist, slowest_decay=lin.slowest_decay)
+    done, fit = stop.last if stop is not None else (0, None)
+    if done != len(hist.t):  # the run did not end on a check (the duration limit, a given duration)
+        fit = fit_history(hist, slowest_decay=lin.slowest_decay)
     short = precision_shortfall(fit, hist, precision or PRECISION) if stop is not None else ""
     return TimeConstant("simulate", spin.rpm, fit.tau_s, nutation_frequency(hist), (fit, hist),
                         fit.tau_err_s, fit.ripple, short)

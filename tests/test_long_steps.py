@@ -205,3 +205,29 @@ def test_four_samples_per_spin_give_the_default_answer(triana_slug):
     lin = sp.time_constant(triana_slug, 60.0)
     run = sp.time_constant(triana_slug, 60.0, "simulate", samples_per_spin=4)
     assert abs(run.tau_s - lin.tau_s) <= 2 * run.tau_err_s
+
+
+@pytest.mark.parametrize("spring", ["rotation_vector", "euler_xyz"])
+def test_recorded_energy_and_momentum_are_the_states_own(tmp_path, spring):
+    """The recorder's lean path (one centroidal pass feeding the kinetic energy, rotation vectors and
+    spring energy in one loop) gives exactly Dynamics.energy and Dynamics.momentum of each recorded
+    state, samples inside long steps included, on a two-tank stack with stiff, anisotropic springs."""
+    from slosh_pin.builder import Pendulum, Slug, core_for_totals, write_urdf
+    tanks = [Pendulum("p0", "bob0", (0.5, 0.1, 0.6), (0.1, 0.0, -0.03), 40.0, (0.1, 0.12, 0.08),
+                      (30.0, 12.0, 5.0), (2.0, 3.0, 1.0)),
+             Slug("s1", "slug1", (-0.3, 0.4, 0.9), 60.0, 1.0, 4.0)]
+    core = core_for_totals("core", 1300.0, (0, 0, 0.6), (1000.0, 950.0, 380.0), tanks)
+    path = tmp_path / f"two_{spring}.urdf"
+    text = write_urdf("two", core, tanks)
+    if spring != "rotation_vector":
+        text = text.replace('<slosh joint="p0"', f'<slosh spring="{spring}" joint="p0"')
+    path.write_text(text)
+    sm = sp.load(str(path))
+    assert sm.joint("p0").spring == spring
+    h = sp.simulate(sm, 55.0, nutation_deg=0.05, duration=12.0, rtol=1e-4, start="mode")
+    dyn = Dynamics(sm)
+    for i in range(0, len(h.t), 7):
+        assert h.energy[i] == pytest.approx(dyn.energy(h.q[i], h.v[i]), rel=1e-13)
+        p, hw = dyn.momentum(h.q[i], h.v[i])
+        assert np.allclose(h.momentum[i], hw, rtol=0, atol=1e-12 * np.linalg.norm(hw))
+        assert np.allclose(h.linear_momentum[i], p, rtol=0, atol=1e-12 * max(np.linalg.norm(p), 1.0))
