@@ -233,22 +233,26 @@ def stiffness_ratio(lin, w: float) -> float:
 #: its steps span a spin or more (dense output fills the samples) and it is 2-3x faster than rk8
 #: (measured on the bundled models and benchmarks/bench_stacks.py's stacks); from ~0.3-1 deg on, N(z)
 #: sets its step and rk8 is as fast or faster. Its integration error, including any it owes to L, is
-#: part of the energy fit's error bar (slosh_pin.fit.integration_error).
+#: part of the energy fit's error bar (slosh_pin.fit.integration_error). Only at tolerances looser than
+#: ETD_TIGHTEST_RTOL: its error estimate is O(h^3), rk8's O(h^8), so tight tolerances cost etd4 more
+#: steps (measured, rtol 1e-6: etd4 20-72 ms, rk8 21-30 ms on three non-stiff stacks; 1e-5: mixed).
 ETD_SMALL_DEG = 0.2
+ETD_TIGHTEST_RTOL = 1e-5
 
 
 def choose_integrator(integrator: str, lin, w: float, dt, rtol, nutation_deg: float = math.inf) -> str:
     """The scheme "auto" stands for (see :data:`INTEGRATORS`), when steady spin is stable but for the
     nutation (etd4's steps are sized for motion near it; a stack that tips away from it gets rk8) and
-    no fixed dt is given: etd4 on a stiff stack, or for an error-controlled run (rtol) from within
-    :data:`ETD_SMALL_DEG` (``nutation_deg``, deg; inf for a run from a given state); else rk8
+    no fixed dt is given: etd4 on a stiff stack, or for an error-controlled run (rtol looser than
+    :data:`ETD_TIGHTEST_RTOL`) from within :data:`ETD_SMALL_DEG` (``nutation_deg``, deg; inf for a run
+    from a given state); else rk8
     (error-controlled when rtol is given, else at its default step)."""
     if integrator != "auto":
         return integrator
     if dt is None and lin is not None and not lin.unstable_modes.size:
         if stiffness_ratio(lin, w) > STIFF_RATIO:
             return "etd4"
-        if rtol is not None and nutation_deg <= ETD_SMALL_DEG:
+        if rtol is not None and rtol > ETD_TIGHTEST_RTOL and nutation_deg <= ETD_SMALL_DEG:
             return "etd4"
     return "rk8"
 

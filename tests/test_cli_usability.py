@@ -129,7 +129,7 @@ def test_json_records_the_tolerance_the_run_used(capsys):
     """(Found by review: --json said rtol null when the default was used.) The simulate options record
     the tolerance actually used: the default, or the one given."""
     from slosh_pin.simulate import DEFAULT_RTOL
-    for extra, want in (([], DEFAULT_RTOL), (["--rtol", "1e-5"], 1e-5)):
+    for extra, want, scheme in (([], DEFAULT_RTOL, "etd4"), (["--rtol", "1e-5"], 1e-5, "rk8")):
         assert main(["timeconst", "triana_slug", "--method", "simulate", "--json", *extra]) == 0
         opts = json.loads(capsys.readouterr().out)["options"]
-        assert opts["rtol"] == want and opts["integrator"] == "etd4" and opts["simulated_s"] > 0
+        assert opts["rtol"] == want and opts["integrator"] == scheme and opts["simulated_s"] > 0

@@ -105,13 +105,15 @@ def test_the_ladder_keeps_an_accepted_rung():
 
 
 def test_auto_takes_etd4_for_small_error_controlled_runs(triana_pendulum):
-    """etd4 on a non-stiff stack only for an error-controlled run from within ETD_SMALL_DEG; rk8 for
-    larger nutation, a fixed step, no tolerance or a run from a given state."""
+    """etd4 on a non-stiff stack only for an error-controlled run from within ETD_SMALL_DEG at a
+    tolerance looser than ETD_TIGHTEST_RTOL; rk8 for larger nutation, a fixed step, no or a tight
+    tolerance, or a run from a given state."""
     lin = sp.linearize(triana_pendulum, 60.0)
     w = 2 * math.pi
     assert choose_integrator("auto", lin, w, None, 1e-4, 0.05) == "etd4"
     assert choose_integrator("auto", lin, w, None, 1e-4, ETD_SMALL_DEG * 2) == "rk8"
     assert choose_integrator("auto", lin, w, None, None, 0.05) == "rk8"
+    assert choose_integrator("auto", lin, w, None, 1e-6, 0.05) == "rk8"  # (review: tight rtol, etd4 slower)
     assert choose_integrator("auto", lin, w, 0.01, 1e-4, 0.05) == "rk8"
     assert choose_integrator("auto", lin, w, None, 1e-4) == "rk8"  # from a given state
     assert sp.time_constant(triana_pendulum, 60.0, "simulate").detail[1].integrator == "etd4"
