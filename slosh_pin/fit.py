@@ -247,17 +247,18 @@ def slow_transient_gain(slowest_decay: float, rate: float, lag: float) -> float:
     """How much larger than the window-half difference the bias of a transient decaying at the
     slowest damped mode's rate can be (>= 1).
 
-    A transient's share of Q decays relative to the nutation at g = 2 (slowest_decay + rate); its slope
-    bias falls by exp(-g lag) from the whole window to its second half, ``lag`` s later, so the whole
-    window's bias is the measured difference over 1 - exp(-g lag): about 1 for transients of a few
-    seconds, 1 / (g lag) for one that barely decays in the window (a lightly damped tank); inf when
-    g <= 0 (the transient outlives the nutation: no window can separate them)."""
+    A transient's share of Q changes relative to the nutation at -g, g = 2 (slowest_decay + rate); its
+    slope bias scales by exp(-g lag) from the whole window to its second half, ``lag`` s later, so the
+    whole window's bias is the measured difference over |1 - exp(-g lag)|: about 1 for transients of a
+    few seconds, 1 / (|g| lag) for one that barely changes share in the window (a lightly damped tank,
+    or on a decaying stack a mode that decays about as slowly as the nutation). When g < 0 the share
+    grows (the mode outlasts a decaying nutation) and the same ratio holds; inf only at g = 0, where no
+    window can separate the two."""
     if not math.isfinite(slowest_decay):
         return 1.0
     g = 2.0 * (slowest_decay + rate)
-    if g <= 0:
-        return math.inf
-    return 1.0 / -math.expm1(-g * lag)
+    change = abs(math.expm1(-g * lag))
+    return max(1.0, 1.0 / change) if change > 0 else math.inf
 
 
 def transient_error(t0: float, y0: float, t_start: float, t_end: float, rate: float,
@@ -268,19 +269,20 @@ def transient_error(t0: float, y0: float, t_start: float, t_end: float, rate: fl
     |Q(t0) / Q_line(t0) - 1| (the fitted line extrapolated back: from the history), decays relative
     to the nutation at g = 2 (slowest_decay + rate), slowest_decay the slowest damped mode's rate (1/s, the linearisation's
     :attr:`~slosh_pin.linear.LinearResult.slowest_decay`: like the step and the scheme, it only says
-    how long the run must wait, never what tau is). Its share at the window start,
-    eps = eps0 exp(-g (t_start - t0)), bends log Q by eps / 2, so the window's slope is off by up to
-    TRANSIENT_SAFETY eps min(g / 2, 1 / (t_end - t_start)); inf when g <= 0 (the transient outlives the
-    nutation). The convergence term alone misses a slow transient: within a window much shorter than
-    1 / g it barely decays, and the line stays straight."""
+    how long the run must wait, never what tau is). Its largest share in the window, eps = eps0
+    exp(-g (t_start - t0)) at the window's start (g > 0), or eps0 exp(|g| (t_end - t0)) at its end when
+    g < 0 (on a decaying stack, a mode that outlasts the nutation: its share grows), bends log Q by eps
+    / 2, so the window's slope is off by up to TRANSIENT_SAFETY eps min(|g| / 2, 1 / (t_end -
+    t_start)). (An independent review found the earlier inf for g < 0 on decaying stacks whose
+    estimate was right to 1e-5: runs went to the 10x decay limit and said "+/- inf".) The convergence
+    term alone misses a slow transient: within a window much shorter than 1 / |g| its share barely
+    changes, and the line stays straight."""
     if not math.isfinite(slowest_decay):
         return 0.0
     g = 2.0 * (slowest_decay + rate)
-    if g <= 0:
-        return math.inf
     eps0 = abs(math.expm1(2.0 * (y0 - (intercept + rate * t0))))
-    eps = eps0 * math.exp(-g * (t_start - t0))
-    return TRANSIENT_SAFETY * eps * min(0.5 * g, 1.0 / max(t_end - t_start, 1e-300))
+    eps = eps0 * math.exp(-g * ((t_start if g > 0 else t_end) - t0))
+    return TRANSIENT_SAFETY * eps * min(0.5 * abs(g), 1.0 / max(t_end - t_start, 1e-300))
 
 
 def integration_error(t: np.ndarray, q_dev: np.ndarray, power: np.ndarray, tone: float = math.nan) -> float:

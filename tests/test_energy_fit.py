@@ -267,3 +267,23 @@ def test_the_coning_ripple_is_fitted_from_the_history(generated, name):
     ys = 0.5 * np.log(np.abs(energy_deviation(h)[sel]))
     line_only = block_error(h.t[sel], h.t[sel], ys, False)[0] * lin.tau_s
     assert fit.relative_error < line_only / 10, (fit.relative_error, line_only)
+
+
+def test_a_mode_that_outlasts_a_decaying_nutation_leaves_a_finite_error(tmp_path):
+    """(Found by review: "+/- inf" and a 300 s run, while the estimate was right to 1e-5.) An oblate
+    stack whose lightly damped slug decays more slowly than its nutation (slowest_decay < |1/tau|): the
+    transient's share of Q grows, and its bound is taken at the window's end, finite. The run stops on
+    its precision rule within 30 s, without a warning, within two standard errors of linear."""
+    tanks = [Slug("s0", "slug0", (0.47, -0.6, 1.0), 86.0, 1.4, 0.032, 18.0),
+             Pendulum("p1", "bob1", (-0.17, 0.75, 0.87), (-0.03, 0.12, 0.06), 58.0, (0.04,) * 3, (1.0,) * 3,
+                      (18.0,) * 3)]
+    core = core_for_totals("core", 1500.0, (0.0, 0.0, 0.6), (640.0, 610.0, 1000.0), tanks)
+    path = tmp_path / "outlasting.urdf"
+    path.write_text(write_urdf("outlasting", core, tanks))
+    sm = sp.load(str(path))
+    for rpm in (90.0, 120.0):
+        lin = sp.time_constant(sm, rpm)
+        assert lin.tau_s < 0 and lin.detail.slowest_decay < 1 / abs(lin.tau_s) / 3
+        run = sp.time_constant(sm, rpm, "simulate")
+        assert run.warning == "" and run.detail[1].t[-1] < 30.0
+        assert abs(run.tau_s - lin.tau_s) <= 2 * run.tau_err_s < PRECISION * abs(lin.tau_s)
