@@ -373,6 +373,9 @@ def _stepper(spin: SteadySpin, name, lin, eq, dt, rtol, duration, sample):
     if name == "etd4":
         etd = ETD4(model, dyn.acceleration, eq.q, eq.v, deviation_matrix(lin.a, eq.v[:6]), grid=sample / 2)
         clock = StepLadder(sample, duration, etd.order, ETD_HIGHEST)
+        # from the sample interval up, climbing only on a small error ratio: etd4's O(h^3) estimate dips at
+        # some longer steps (measured: 0.78 at a one-spin step whose actual error was 7x the tolerance, on
+        # an off-axis slug stack), and a run started at the top rung settled on one (2x faster, less right)
         clock.start(sample)
         return _Scheme(lambda q, v, h: etd.step(q, v, h, tol.of_deviations), etd.dense), clock, sample
     rk = AdaptiveRKMK(model, dyn.acceleration, LieChart(model))
