@@ -61,7 +61,9 @@ class Fit:
     (the limit the linearisation describes); rms_residual and ripple: rms and peak-to-peak of
     log(nutation) about the straight line (how well a line fits); blocks: their number; observable:
     the nutation measure fitted, "angle" (the paper's) or "energy" (:func:`fit_energy`); tone_rad_s: the
-    frequency of the ripple the energy fit removed (:func:`ripple_tone`; NaN: none)."""
+    frequency of the ripple the energy fit removed (:func:`ripple_tone`; NaN: none);
+    amplitude_allowance: the part of rate_err_per_s (1/s) allowed for the finite-amplitude bias when the
+    window could not fit it (AMPLITUDE_ALLOWANCE theta^2 of 1/tau; 0 when it was fitted)."""
     tau_s: float
     theta0: float
     t_start: float
@@ -75,6 +77,7 @@ class Fit:
     small_amplitude_tau_s: float = math.nan
     observable: str = "angle"
     tone_rad_s: float = math.nan
+    amplitude_allowance: float = 0.0
 
     @property
     def rate_per_s(self) -> float:
@@ -430,14 +433,16 @@ def fit_energy(t: np.ndarray, q_dev: np.ndarray, nutation: np.ndarray, t_start: 
         beta, _ = _regress(_design(ts, s, True), ys)
         small, amp = float(beta[1]), float(beta[2])
         parts += [block_error(ts, s, ys, True)[0], rate - small]
+        allowance = 0.0
     else:
-        parts.append(AMPLITUDE_ALLOWANCE * float(np.mean(nut[sel] ** 2)) * rate)
+        allowance = abs(AMPLITUDE_ALLOWANCE * float(np.mean(nut[sel] ** 2)) * rate)
+        parts.append(allowance)
     err = math.sqrt(sum(p * p for p in parts))
     a0 = float(np.mean(np.log(theta))) - rate * float(ts.mean())
     return Fit(math.inf if rate == 0 else 1.0 / rate, math.exp(a0), float(t_start), float(t_end),
                float(np.sqrt(np.mean(resid ** 2))), float(err / rate ** 2) if rate else math.inf, float(err),
                float(resid.max() - resid.min()), nb, amp, math.inf if small == 0 else 1.0 / small, "energy",
-               tone[0] if tone else math.nan)
+               tone[0] if tone else math.nan, allowance)
 
 
 def fit_history(history, t_start: float | None = None, t_end: float | None = None,
@@ -468,11 +473,27 @@ def fit_history(history, t_start: float | None = None, t_end: float | None = Non
 STOP_SIGMAS = 2.0
 
 
-def precise_enough(rel_error: float = 1e-3, slowest_decay: float = math.inf):
+def out_of_reach(fit: Fit, rel_error: float, max_duration: float) -> bool:
+    """True when no run of up to ``max_duration`` s can give ``rel_error``: the finite-amplitude allowance
+    alone (STOP_SIGMAS of it) exceeds it, and at the fitted rate theta^2 cannot change AMPLITUDE_LEVER
+    times across a window (the last 1 - ENERGY_SKIP of a run) within max_duration, which is what lets
+    the fit solve for the amplitude term instead (an independent review: from 0.3 deg, 22 of 48 random
+    stacks ran the whole 600 s for +/- 0.55%, their actual error 1e-5)."""
+    rate = abs(fit.rate_per_s)
+    if not (fit.amplitude_allowance > 0 and rate > 0):
+        return False
+    if STOP_SIGMAS * fit.amplitude_allowance <= rel_error * rate:
+        return False
+    needed = math.log(AMPLITUDE_LEVER) / (2.0 * rate * (1.0 - ENERGY_SKIP))
+    return needed > max_duration
+
+
+def precise_enough(rel_error: float = 1e-3, slowest_decay: float = math.inf, max_duration: float = math.inf):
     """The stopping rule of a simulate-and-fit run, for ``simulate(stop=...)``: True once the fit of the
     samples so far (:func:`fit_history`, with ``slowest_decay``) has STOP_SIGMAS standard errors of
-    1/tau within ``rel_error`` of 1/tau. ``stop.last``: (samples, fit) of its last fit, so the caller
-    need not fit the same history again."""
+    1/tau within ``rel_error`` of 1/tau, or once that is out of reach of a run of ``max_duration`` s
+    (:func:`out_of_reach`: running on would not tighten it). ``stop.last``: (samples, fit) of its last
+    fit, so the caller need not fit the same history again."""
     def stop(history) -> bool:
         if len(history.t) < STOP_MIN_SAMPLES or not np.all(history.nutation > 0):
             return False
@@ -481,6 +502,6 @@ def precise_enough(rel_error: float = 1e-3, slowest_decay: float = math.inf):
         except SloshModelError:  # too few usable samples yet
             return False
         stop.last = (len(history.t), fit)
-        return STOP_SIGMAS * fit.relative_error <= rel_error
+        return STOP_SIGMAS * fit.relative_error <= rel_error or out_of_reach(fit, rel_error, max_duration)
     stop.last = (0, None)
     return stop

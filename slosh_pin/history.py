@@ -28,7 +28,8 @@ class History:
     run started from (the reference of :func:`slosh_pin.fit.energy_deviation`); NaN for a run from a
     given state, or a file saved before they existed. dissipation: W, the pivot dampers' power
     sum c omega^2 at each sample (the energy fit's integration check); None in a file saved before it
-    existed.
+    existed. start: how the run started, "mode" (the nutation mode), "rate" (the paper's transverse
+    rate, also when a mode start fell back to it) or "state" (a given q0, v0); "" in an older file.
     """
     t: np.ndarray
     nutation: np.ndarray
@@ -50,6 +51,7 @@ class History:
     steady_energy: float = math.nan
     steady_momentum: float = math.nan
     dissipation: np.ndarray | None = None
+    start: str = ""
 
     @property
     def nutation_deg(self) -> np.ndarray:
@@ -96,10 +98,11 @@ FIELDS = {"t": ("f", ("n",)), "nutation": ("f", ("n",)), "spin_rate": ("f", ("n"
           "q": ("f", ("n", "*")), "v": ("f", ("n", "*")), "spin_axis": ("f", (3,)),
           "joint_names": ("U", ("j",)), "model": ("U", ()), "source": ("U", ()), "integrator": ("U", ()),
           "w": ("f", ()), "dt": ("f", ())}
-_TEXT = ("model", "source", "integrator")
+_TEXT = ("model", "source", "integrator", "start")
 _SCALARS = ("w", "dt", "steady_energy", "steady_momentum")
 #: Fields a file may lack (written before they existed): they keep their defaults.
-OPTIONAL = {"steady_energy": ("f", ()), "steady_momentum": ("f", ()), "dissipation": ("f", ("n",))}
+OPTIONAL = {"steady_energy": ("f", ()), "steady_momentum": ("f", ()), "dissipation": ("f", ("n",)),
+            "start": ("U", ())}
 #: A member larger than this (bytes) may not be compressed more than MAX_RATIO times: sampled
 #: floats deflate ~1.1-3x; a zip bomb ~1000x.
 RATIO_FLOOR = 2 ** 20

@@ -279,7 +279,8 @@ STARTS = ("rate", "mode")
 
 
 def _start(spin: SteadySpin, nutation_deg: float, need_lin: bool, q0, v0, start: str = "rate"):
-    """(linearisation or None, equilibrium, q0, v0): steady spin about the relative equilibrium the
+    """(linearisation or None, equilibrium, q0, v0, start used: "mode", "rate" or "state" for a given
+    (q0, v0)): steady spin about the relative equilibrium the
     linearisation settles on (the neutral pose unless a slosh body is pulled out of it or tips over
     from it: slosh_pin.equilibrium), with the spin axis of that pose, or the given start state. A slosh
     mode that grows there is not refused: the run shows what happens."""
@@ -295,15 +296,15 @@ def _start(spin: SteadySpin, nutation_deg: float, need_lin: bool, q0, v0, start:
     eq = spin.equilibrium
     if q0 is None or v0 is None:
         if start == "mode" and lin is not None:
-            return (lin, eq, *spin.mode_state(nutation_deg))
-        return (lin, eq, *eq.initial_state(sm, nutation_deg))
+            return (lin, eq, *spin.mode_start(nutation_deg))
+        return (lin, eq, *eq.initial_state(sm, nutation_deg), "rate")
     q0 = _check_start(sm, "q0", q0, sm.model.nq)
     v0 = _check_start(sm, "v0", v0, sm.model.nv)
     for _, s in sm.quaternions:
         if abs(np.linalg.norm(q0[s]) - 1.0) > QUATERNION_TOL:
             raise SloshModelError(f"{sm.source}: q0[{s.start}:{s.stop}]: quaternion norm "
                                   f"{np.linalg.norm(q0[s]):.12g}, must be 1")
-    return lin, eq, q0, v0
+    return lin, eq, q0, v0, "state"
 
 
 def simulate_spin(spin: SteadySpin, nutation_deg: float = 1.0, duration: float = 3000.0,
@@ -318,7 +319,7 @@ def simulate_spin(spin: SteadySpin, nutation_deg: float = 1.0, duration: float =
     if start not in STARTS:
         raise SloshModelError(f"{sm.source}: start={start!r}: choose one of {', '.join(STARTS)}")
     from_state = q0 is not None and v0 is not None  # the user's state: no steady spin to refer Q to
-    lin, eq, q0, v0 = _start(spin, nutation_deg, dt is None, q0, v0, start)
+    lin, eq, q0, v0, started = _start(spin, nutation_deg, dt is None, q0, v0, start)
     name = choose_integrator(integrator, lin, w, dt, rtol, math.inf if from_state else _real(nutation_deg))
     if name == "etd4" and lin is None:
         raise SloshModelError(f"{sm.source}: integrator='etd4' needs the steady-spin linearisation, which "
@@ -330,7 +331,7 @@ def simulate_spin(spin: SteadySpin, nutation_deg: float = 1.0, duration: float =
                      None if fixed else (rtol or DEFAULT_RTOL))
     n_rec = (clock.end // clock.every + 2) if fixed else int(clock.end // clock.ticks_per_sample) + 2
     steady = (math.nan, math.nan) if from_state else (spin.reference[0], spin.reference[2])
-    rec = _Recorder(sm, spin.dynamics, eq.axes.spin, n_rec, w, name, steady)
+    rec = _Recorder(sm, spin.dynamics, eq.axes.spin, n_rec, w, name, steady, started)
     bar = _progress(progress, duration, sm.name)
     try:
         h_max = _run(step, clock, health, rec, q0, v0, stop_growth, stop, bar)
@@ -503,8 +504,8 @@ class _Recorder:
     """The history of one run, allocated once: one row per recorded sample, never per stage."""
 
     def __init__(self, sm: SloshModel, dyn: Dynamics, spin_axis: np.ndarray, n_rec: int, w: float,
-                 integrator: str, steady: tuple[float, float]):
-        self.sm, self.w, self.integrator = sm, w, integrator
+                 integrator: str, steady: tuple[float, float], start: str = ""):
+        self.sm, self.w, self.integrator, self.start = sm, w, integrator, start
         self.steady = steady  # (energy J, |H| N m s) of the steady spin started from, or NaNs
         self.dyn, self.spin_axis, self.pv = dyn, spin_axis, dyn.pivots
         pv, model = self.pv, sm.model
@@ -555,4 +556,4 @@ class _Recorder:
             v=take(self.v[:n]), spin_axis=self.spin_axis, joint_names=tuple(j.name for j in sm.slosh),
             model=sm.name, source=sm.source, w=self.w, dt=h, integrator=self.integrator,
             steady_energy=float(self.steady[0]), steady_momentum=float(self.steady[1]),
-            dissipation=take(self.power[:n]))
+            dissipation=take(self.power[:n]), start=self.start)

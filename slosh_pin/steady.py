@@ -121,7 +121,11 @@ class SteadySpin:
         return self.equilibrium.initial_state(self.sm, nutation_deg)
 
     def mode_state(self, nutation_deg: float) -> tuple[np.ndarray, np.ndarray]:
-        """(q, v): steady spin displaced along the linearisation's nutation mode (the real part of its
+        """(q, v) of :meth:`mode_start` (the state alone)."""
+        return self.mode_start(nutation_deg)[:2]
+
+    def mode_start(self, nutation_deg: float) -> tuple[np.ndarray, np.ndarray, str]:
+        """(q, v, start): steady spin displaced along the linearisation's nutation mode (the real part of its
         eigenvector, phased so its largest entry is real) by ``nutation_deg`` of nutation: a start
         that excites the nutation alone, to first order, where :meth:`initial_state` (a transverse
         rate on the rigid stack, the paper's start) also rings the slosh modes. What the run then
@@ -129,7 +133,7 @@ class SteadySpin:
         eigenvector only adds a transient (the fit's error terms see it); content along a neutral
         direction (the spin rate, the CM's drift) would leave a permanent offset in the energy fit's
         Q, so a start that moves |H| or the CM's momentum at first order is refused for the paper's
-        (:meth:`_keeps_momentum`)."""
+        (:meth:`_keeps_momentum`). Returns (q, v, start): start is "mode", or "rate" when it fell back."""
         if not (isinstance(nutation_deg, (int, float)) and 0 < nutation_deg < 90):
             raise SloshModelError(f"{self.sm.source}: nutation_deg={nutation_deg!r}: must be in (0, 90) degrees")
         lin, eq, nv = self.linearize(refuse_unstable=False), self.equilibrium, self.sm.model.nv
@@ -151,8 +155,8 @@ class SteadySpin:
             c *= target / max(angle(c), 1e-300)
         q, v = state(c)
         if not self._keeps_momentum(q, v, target):
-            return self.initial_state(nutation_deg)
-        return q, v
+            return (*self.initial_state(nutation_deg), "rate")
+        return q, v, "mode"
 
     def _keeps_momentum(self, q: np.ndarray, v: np.ndarray, theta: float) -> bool:
         """A true nutation mode moves |H| only at second order in theta and the CM not at all; a start

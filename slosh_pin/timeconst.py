@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import SloshModelError
-from .fit import STOP_SIGMAS, fit_history, precise_enough
+from .fit import STOP_SIGMAS, fit_history, out_of_reach, precise_enough
 from .history import History
 from .simulate import DEFAULT_RTOL, simulate_spin
 from .spin import check_stable_spin
@@ -134,7 +134,7 @@ def time_constant_at(spin: SteadySpin, method: str = "linear", nutation_deg: flo
             "up to twice the spin rate: fewer samples fold it into the fitted slope and its error)")
     if precision is not None and not 0 < precision < 1:
         raise SloshModelError(f"{spin.sm.source}: precision={precision!r}: must be in (0, 1)")
-    stop = precise_enough(precision or PRECISION, lin.slowest_decay) if duration is None else None
+    stop = precise_enough(precision or PRECISION, lin.slowest_decay, SIM_DURATION) if duration is None else None
     nutation = NUTATION_DEG if nutation_deg is None else nutation_deg
     sim_options.setdefault("start", START)
     if sim_options.get("dt") is None and sim_options.get("rtol") is None:
@@ -157,10 +157,15 @@ def precision_shortfall(fit, hist: History, precision: float) -> str:
     if STOP_SIGMAS * rel <= precision:
         return ""
     change = hist.nutation[-1] / hist.nutation[0] if hist.nutation[0] > 0 else math.nan
-    return (f"the fit reached +/- {100 * STOP_SIGMAS * rel:.2g}% of tau (two standard errors), not the "
-            f"requested {100 * precision:.2g}%, in "
-            f"{hist.t[-1]:.4g} s of simulation (nutation changed {change:.3g}x): pass a longer duration "
-            "for a tighter answer")
+    reached = (f"the fit reached +/- {100 * STOP_SIGMAS * rel:.2g}% of tau (two standard errors), not the "
+               f"requested {100 * precision:.2g}%, in {hist.t[-1]:.4g} s of simulation (nutation changed "
+               f"{change:.3g}x)")
+    if out_of_reach(fit, precision, SIM_DURATION):
+        return (f"{reached}: at {math.degrees(float(np.sqrt(np.mean(hist.nutation ** 2)))):.3g} deg the "
+                f"allowance for the finite-amplitude bias (AMPLITUDE_ALLOWANCE theta^2 of 1/tau) alone "
+                f"exceeds it, and this tau is too slow to fit that bias within {SIM_DURATION:g} s: start "
+                f"from a smaller nutation (the default {NUTATION_DEG:g} deg) for a tighter answer")
+    return f"{reached}: pass a longer duration for a tighter answer"
 
 
 def time_constants(sm: SloshModel, rpm: float = 60.0, method: str = "both", **options) -> list[TimeConstant]:

@@ -287,3 +287,18 @@ def test_a_mode_that_outlasts_a_decaying_nutation_leaves_a_finite_error(tmp_path
         run = sp.time_constant(sm, rpm, "simulate")
         assert run.warning == "" and run.detail[1].t[-1] < 30.0
         assert abs(run.tau_s - lin.tau_s) <= 2 * run.tau_err_s < PRECISION * abs(lin.tau_s)
+
+
+def test_a_target_the_amplitude_allowance_rules_out_stops_early_and_says_why(triana_pendulum):
+    """(Found by review: from 0.3 deg slow stacks ran the whole 600 s for +/- 0.55%.) At 0.3 deg the
+    allowance alone (100 theta^2 of 1/tau) exceeds 0.1%; where tau (1.1e5 s at 20 rpm) is too slow for
+    theta^2 to change 1.5x within 600 s, the run stops at its first check and the warning names the
+    cause and the cure, the answer within its error; at 60 rpm (tau 1634 s) the amplitude term can be
+    fitted in time, so the run goes on and meets the target."""
+    lin = sp.time_constant(triana_pendulum, 20.0)
+    slow = sp.time_constant(triana_pendulum, 20.0, "simulate", nutation_deg=0.3)
+    assert slow.detail[1].t[-1] < 30.0 and abs(slow.tau_s - lin.tau_s) <= 2 * slow.tau_err_s
+    assert "finite-amplitude bias" in slow.warning and "smaller nutation" in slow.warning
+    fast = sp.time_constant(triana_pendulum, 60.0, "simulate", nutation_deg=0.3)
+    assert fast.warning == "" and fast.detail[1].t[-1] > 100.0
+    assert abs(fast.tau_s / sp.time_constant(triana_pendulum, 60.0).tau_s - 1) < PRECISION

@@ -233,3 +233,25 @@ def test_recorded_energy_and_momentum_are_the_states_own(tmp_path, spring):
         p, hw = dyn.momentum(h.q[i], h.v[i])
         assert np.allclose(h.momentum[i], hw, rtol=0, atol=1e-12 * np.linalg.norm(hw))
         assert np.allclose(h.linear_momentum[i], p, rtol=0, atol=1e-12 * max(np.linalg.norm(p), 1.0))
+
+
+def test_the_history_says_how_the_run_started(triana_pendulum, tmp_path):
+    """(Found by review: a mode start that fell back to the paper's rate start left no trace.) History
+    .start is the start used: "mode", "rate" (asked for, or fallen back to), "state" (a given q0, v0);
+    it is saved and loaded, and --json reports it with the start asked for when they differ."""
+    from slosh_pin.history import History
+    from slosh_pin.steady import SteadySpin
+    h = sp.simulate(triana_pendulum, 60.0, nutation_deg=0.05, duration=2.0, start="mode")
+    assert h.start == "mode"
+    assert sp.simulate(triana_pendulum, 60.0, duration=2.0).start == "rate"
+    assert sp.simulate(triana_pendulum, 60.0, duration=2.0, q0=h.q[-1], v0=h.v[-1]).start == "state"
+    h.save(tmp_path / "h.npz")
+    assert History.load(tmp_path / "h.npz").start == "mode"
+    # a start vector along a neutral direction is refused for the rate start, and the history says so
+    spin = SteadySpin.from_rpm(triana_pendulum, 60.0)
+    lin = spin.linearize(refuse_unstable=False)
+    x = lin.eigenvectors[:, lin.mode]
+    nv = triana_pendulum.model.nv
+    x[:nv] += 0.03 * np.linalg.norm(x) * spin.equilibrium.v / np.linalg.norm(spin.equilibrium.v)
+    assert spin.mode_start(0.05)[2] == "rate"
+    assert SIM.simulate_spin(spin, nutation_deg=0.05, duration=2.0, start="mode").start == "rate"

@@ -133,9 +133,11 @@ def as_json(args, sm, res, deflection: dict, warning: str = "") -> dict:
         fit, hist = sim.detail
         options.update({"precision": (args.precision or PRECISION) if args.duration is None else None,
                         "rtol": args.rtol if args.rtol is not None else DEFAULT_RTOL,
-                        "start": args.start or START,
+                        "start": hist.start or args.start or START,
                         "simulated_s": float(hist.t[-1]), "integrator": hist.integrator,
                         "fitted": fit.observable, "fit_window_s": [fit.t_start, fit.t_end]})
+        if hist.start and hist.start != (args.start or START):  # a mode start that fell back to the rate
+            options["start_requested"] = args.start or START
     joints = {j.name: {"kind": j.kind, "spring": j.spring, "stiffness": list(j.stiffness),
                        "damping": list(j.damping)}
               for j in sm.slosh}
