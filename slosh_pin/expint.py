@@ -156,7 +156,7 @@ class ETD4:
         p = self._phi.get(tau)
         if p is None:
             m = round(tau / self.grid) if self.grid > 0 else 0
-            if m >= 2 and abs(tau - m * self.grid) <= 1e-12 * tau:
+            if m >= 1 and abs(tau - m * self.grid) <= 1e-12 * tau:
                 p = self.phi_multiple(m)
             else:
                 p = phi_functions(tau * self.lin, 3)
@@ -173,14 +173,18 @@ class ETD4:
         exponential of the 4-block matrix (tested against phi_functions to 1e-12)."""
         a = self.grid
         if self._psi[0] is None:
-            p = phi_functions(a * self.lin, 3)
+            self._phi_grid = phi_functions(a * self.lin, 3)
+            p = self._phi_grid
             self._psi[0] = [p[0], a * p[1], a * a * p[2], a ** 3 * p[3]]
+        phi_base = self._phi_grid
         base = self._psi[0]
         while len(self._psi) < m:
             prev, b = self._psi[-1] if len(self._psi) > 1 else base, len(self._psi) * a
             e = base[0]
             self._psi.append([e @ prev[0], e @ prev[1] + base[1], e @ prev[2] + b * base[1] + base[2],
                               e @ prev[3] + 0.5 * b * b * base[1] + b * base[2] + base[3]])
+        if m == 1:
+            return phi_base
         psi, t = self._psi[m - 1], m * a
         return [psi[0], psi[1] / t, psi[2] / t ** 2, psi[3] / t ** 3]
 

@@ -32,12 +32,24 @@ def _distance(sm, a, b):
 
 def test_phi_of_multiples_equals_its_own_exponential(triana_pendulum):
     """phi_k(m grid L) by the addition rule from phi(grid L) against a matrix exponential of its own,
-    for every multiple a run uses (up to 16: half steps to the top rung)."""
+    for every multiple a run uses (1: the first half step; up to 16: half steps to the top rung), and a
+    run computes one exponential (the grid's: m = 1 was a second one)."""
     etd, _ = _etd(triana_pendulum, 60.0, grid=0.0625)
-    for m in range(2, 17):
+    for m in range(1, 17):
         got, ref = etd.phi(m * 0.0625), phi_functions(m * 0.0625 * etd.lin, 3)
         for g, r in zip(got, ref):
             assert np.abs(g - r).max() <= 1e-12 * np.abs(r).max(), m
+    import slosh_pin.expint as expint
+    calls = []
+    real = expint.phi_functions
+    expint.phi_functions = lambda z, k: calls.append(1) or real(z, k)
+    try:
+        fresh, _ = _etd(triana_pendulum, 60.0, grid=0.0625)
+        for m in (1, 2, 4, 8, 16, 3, 5):
+            fresh.phi(m * 0.0625)
+    finally:
+        expint.phi_functions = real
+    assert len(calls) == 1
 
 
 def test_dense_output_is_as_accurate_as_the_step(triana_pendulum):
