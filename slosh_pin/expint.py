@@ -15,18 +15,23 @@ Hochbruck & Ostermann ("Exponential integrators", Acta Numerica 19 (2010) 209-28
 the linear part, so the stiff pivot modes (c / I up to 1e4 1/s) are integrated exactly, L-stably, at
 any step; classical order 4 for fixed L (tests/test_integrator.py measures it). L only has to be near
 dF/dz for the steps to be large: a wrong L still converges (tested), so as the step (or rtol) goes
-to zero the simulation is an independent check of the linear time constant. At the default rtol it is
-not fully one: an independent review perturbed L by 0.1% at random on a stiff stack and moved the
-simulated tau by up to 6%, an integration error its error bar does not count; with the true L (the
-default) the spurious growth is < 0.05% of 1/tau (tests/test_stiff.py). Non-stiff stacks use rk8,
-which takes nothing from L. Error estimate: the embedded order-2 weights
+to zero the simulation is an independent check of the linear time constant. At a finite rtol what a
+wrong L costs is an integration error, and the energy fit measures that from the history
+(slosh_pin.fit.integration_error, in the error bar): L perturbed entry by entry by 0.1% and 1% leaves
+the default simulated tau within two standard errors of linear (tests/test_long_steps.py; an earlier
+review moved a stiff stack's tau by 6% that way, before the check existed). With the true L the
+spurious growth is < 0.05% of 1/tau (tests/test_stiff.py). Steps longer than a sample interval record
+the samples inside them from :meth:`ETD4.dense`. Error estimate: the embedded order-2 weights
 (phi1 - 2 phi2, phi2, phi2, 0) on the same stages (sum b = phi1, sum b c = phi2), so
 err = h (phi2 - 4 phi3)(N_a + N_b - N_0 - N_c), O(h^3): the error of the lower-order solution, a
 safe bound on the 4th-order one. (An order-3 companion with a fifth stage at the new point exists, but
 near steady spin N is nearly linear there and it underestimated the error by 100x: measured.)
 
-phi_k(hL) come from one matrix exponential of a block matrix per step size (Saad / Sidje), cached:
-the step controller (:mod:`slosh_pin.stepcontrol`) moves on a ladder of sizes.
+phi_k(hL) come from one matrix exponential of a block matrix (Saad / Sidje) of the ladder's half
+sample interval, and every multiple of it (steps, half steps, sample offsets) from an addition rule
+(:meth:`ETD4.phi_multiple`); the step controller (:mod:`slosh_pin.stepcontrol`) moves on a ladder of
+sizes. The estimate is not monotonic in h at long steps (docs/performance.md): the ladder climbs from
+below.
 """
 from __future__ import annotations
 

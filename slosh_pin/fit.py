@@ -12,10 +12,12 @@ exp(2 t / tau), like the paper's angle squared; but where the angle of an ellipt
 inertia, an off-axis slug, several tanks) ripples by 1-6 % at twice the nutation frequency, Q is
 conserved by the undamped motion and ripples only by O(damping / frequency): 1e-5 to 1e-3 on the
 bundled models and generated stacks, so a few nutation periods fix the slope where the angle needed
-hundreds of seconds. Its error has four parts: the block scatter (below), how far the slope over the
+hundreds of seconds. Its error has five parts: the block scatter (below), how far the slope over the
 window's second half differs from the whole window's (a decaying start-up transient biases the earlier
-part more), a bound on a transient too slow for that to see (:func:`transient_error`), and the
-finite-amplitude bias (fitted when the run's amplitude grew enough to tell, else allowed for).
+part more), a bound on a transient too slow for that to see (:func:`transient_error`), the
+finite-amplitude bias (fitted when the run's amplitude grew enough to tell, else allowed for), and the
+integrator's own share of the rate, from the exact energy balance (:func:`integration_error`, when
+the history records the dissipation).
 What ripple log Q has is one tone: on the nutation mode Q = exp(2 t / tau) (A + B cos(2 w_n t + phi)),
 so in log Q a sinusoid at twice the nutation frequency of constant amplitude B / A (measured: the
 residual's spectrum is one peak at 2 w_n on every generated stack, 1e-4 to 3e-4 rms, nothing else

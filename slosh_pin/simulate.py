@@ -27,9 +27,10 @@ from .urdf import ROOT_Q, ROOT_V, SloshModel
 STEP_FACTOR = {"rk4": 0.1, "rk8": 0.4}
 
 #: The integrators: "etd4" (:mod:`slosh_pin.expint`, exponential about steady spin: no stiff mode limits
-#: its step), "rk8" (DOP853 RKMK), "rk4". "auto" (the default) reads the linearisation's spectrum: a
-#: stiff stack (|lambda|max > STIFF_RATIO max(w, nutation frequency): a fast damped pivot mode) gets
-#: error-controlled etd4, any other rk8 at its default step (benchmarks/bench_stacks.py compares them).
+#: its step), "rk8" (DOP853 RKMK), "rk4". "auto" (the default) reads the linearisation's spectrum and the
+#: run: a stiff stack (|lambda|max > STIFF_RATIO max(w, nutation frequency): a fast damped pivot mode),
+#: or an error-controlled run from a small nutation (ETD_SMALL_DEG, the time constants), gets
+#: error-controlled etd4, any other run rk8 (:func:`choose_integrator`; benchmarks/bench_stacks.py).
 INTEGRATORS = ("auto", "etd4", "rk8", "rk4")
 STIFF_RATIO = 10.0
 
@@ -199,8 +200,9 @@ def simulate(sm: SloshModel, rpm: float = 60.0, nutation_deg: float = 1.0, durat
              stop=None, start: str = "rate") -> History:
     """Simulate ``duration`` s of free spin from a ``nutation_deg`` initial nutation at ``rpm``.
 
-    dt: a fixed integrator step (s); default: rk8 at :func:`default_step`, or on a stiff stack
-    error-controlled etd4 steps with relative tolerance ``rtol`` (default :data:`DEFAULT_RTOL`;
+    dt: a fixed integrator step (s); default: rk8 at :func:`default_step`, or (on a stiff stack, or with
+    ``rtol`` from within ETD_SMALL_DEG: :func:`choose_integrator`) error-controlled etd4 steps with
+    relative tolerance ``rtol`` (default :data:`DEFAULT_RTOL`;
     :mod:`slosh_pin.stepcontrol`). integrator: one of :data:`INTEGRATORS` ("auto": see there; rk8 with
     rtol is error-controlled too). samples_per_spin: recording rate (history memory is bounded by it,
     never every stage). stop_growth: stop early once the nutation angle has grown (or decayed) by this

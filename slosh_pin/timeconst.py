@@ -90,8 +90,9 @@ def time_constant(sm: SloshModel, rpm: float = 60.0, method: str = "linear", **s
     For "simulate": ``nutation_deg`` initial nutation (default :data:`NUTATION_DEG`), ``duration`` s
     (default: stop once the fit has two standard errors of 1/tau within ``precision`` of it, default
     :data:`PRECISION`, within :data:`SIM_DURATION`), other options passed to
-    :func:`slosh_pin.simulate.simulate` (dt, integrator: "auto" picks etd4 on stiff stacks, rk8
-    elsewhere, rtol, stop_growth, progress, start: default :data:`START`); the fit is the energy fit of
+    :func:`slosh_pin.simulate.simulate` (dt, integrator: "auto" picks etd4 for these small-amplitude,
+    error-controlled runs unless rtol <= 1e-5, rk8 otherwise, rtol, stop_growth, progress, start:
+    default :data:`START`); the fit is the energy fit of
     :func:`slosh_pin.fit.fit_history`. "linear" refuses those options (:data:`SIMULATE_ONLY`).
 
     Both methods work about the relative equilibrium :func:`slosh_pin.linear.linearize` settles on
