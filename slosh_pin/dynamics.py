@@ -36,6 +36,15 @@ class Dynamics:
         hg = pin.computeCentroidalMomentum(self.model, self.data, q, v)
         return hg.linear.copy(), hg.angular.copy()
 
+    def momentum_and_energy(self, q: np.ndarray, v: np.ndarray,
+                            theta: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, float]:
+        """(:meth:`momentum`, :meth:`energy`) from one kinematics pass: the centroidal momentum's pass
+        leaves the link velocities the kinetic energy reads (the recorder's per-sample work). The
+        momenta are views of the Force the call returns, a fresh copy of data.hg: no further copy."""
+        hg = pin.computeCentroidalMomentum(self.model, self.data, q, v)
+        energy = float(pin.computeKineticEnergy(self.model, self.data)) + spring_energy(self.pivots, q, theta)
+        return hg.linear, hg.angular, energy
+
     def base_rotation(self, q: np.ndarray) -> np.ndarray:
         """Rotation of the root (core) link in the world."""
         return pin.Quaternion(q[ROOT_QUATERNION]).normalized().matrix()

@@ -138,7 +138,7 @@ class ETD4:
                  grid: float = 0.0):
         self.model, self.accel = model, accel
         self.grid = float(grid)  # s: phi at multiples of it come from phi(grid) (phi_multiple)
-        self._psi: list = [None]
+        self._psi: list = []  # psi_k(m grid) for m = 1, 2, ... (phi_multiple)
         self.q_eq, self.v_eq = np.asarray(q_eq, float), np.asarray(v_eq, float)
         self.xi = self.v_eq[:6].copy()
         self.xi_motion = pin.Motion(self.xi)
@@ -177,19 +177,15 @@ class ETD4:
         applied with a = grid, b = (m - 1) grid: four small matrix products per multiple instead of an
         exponential of the 4-block matrix (tested against phi_functions to 1e-12)."""
         a = self.grid
-        if self._psi[0] is None:
-            self._phi_grid = phi_functions(a * self.lin, 3)
-            p = self._phi_grid
-            self._psi[0] = [p[0], a * p[1], a * a * p[2], a ** 3 * p[3]]
-        phi_base = self._phi_grid
+        if not self._psi:
+            p = phi_functions(a * self.lin, 3)
+            self._psi.append([p[0], a * p[1], a * a * p[2], a ** 3 * p[3]])
         base = self._psi[0]
         while len(self._psi) < m:
-            prev, b = self._psi[-1] if len(self._psi) > 1 else base, len(self._psi) * a
+            prev, b = self._psi[-1], len(self._psi) * a
             e = base[0]
             self._psi.append([e @ prev[0], e @ prev[1] + base[1], e @ prev[2] + b * base[1] + base[2],
                               e @ prev[3] + 0.5 * b * b * base[1] + b * base[2] + base[3]])
-        if m == 1:
-            return phi_base
         psi, t = self._psi[m - 1], m * a
         return [psi[0], psi[1] / t, psi[2] / t ** 2, psi[3] / t ** 3]
 

@@ -91,21 +91,6 @@ def rotation_vectors(pv: Pivots, q: np.ndarray) -> np.ndarray:
     return quaternion_logs(q[pv.quat_index])
 
 
-def rotation_vectors_and_energy(pv: Pivots, q: np.ndarray) -> tuple[np.ndarray, float]:
-    """(:func:`rotation_vectors`, :func:`spring_energy`) of a state in one pass: plain floats for a few
-    rotation-vector joints (the recorder's per-sample cost), else the two functions."""
-    if not pv.fast or pv.n >= VECTORISE_FROM or not pv.n:
-        theta = rotation_vectors(pv, q)
-        return theta, spring_energy(pv, q, theta)
-    qs = q.tolist()
-    rows, e = [], 0.0
-    for iq, _, (kx, ky, kz), _ in pv.scalars:
-        t0, t1, t2 = quaternion_log3(*qs[iq:iq + 4])
-        rows.append((t0, t1, t2))
-        e += kx * t0 * t0 + ky * t1 * t1 + kz * t2 * t2
-    return np.array(rows), 0.5 * e
-
-
 def spring_energy(pv: Pivots, q: np.ndarray, theta: np.ndarray | None = None) -> float:
     """Potential energy 1/2 sum x^T K x of all pivot springs (J), x the spring's coordinates;
     theta: the joints' :func:`rotation_vectors` at q, if already computed (rotation-vector law)."""
@@ -113,6 +98,9 @@ def spring_energy(pv: Pivots, q: np.ndarray, theta: np.ndarray | None = None) ->
         x = np.array([law.coordinates(joint_rotation(q, iq)) for iq, law in zip(pv.idx_q, pv.laws)])
     else:
         x = rotation_vectors(pv, q) if theta is None else theta
+        if pv.n < VECTORISE_FROM:  # plain floats: numpy's per-call overhead dominates on a few joints
+            return 0.5 * sum(kx * a * a + ky * b * b + kz * c * c
+                             for (_, _, (kx, ky, kz), _), (a, b, c) in zip(pv.scalars, x.tolist()))
     return 0.5 * float(np.sum(pv.stiffness * x * x))
 
 

@@ -11,7 +11,7 @@ from .errors import SloshModelError, finite_numbers
 from .history import History
 from .expint import ETD4, deviation_matrix
 from .integrate import RKMK, AdaptiveRKMK, LieChart, tableau
-from .pivot import rotation_vectors_and_energy
+from .pivot import rotation_vectors
 from .progress import Progress
 from .spin import nutation_angle
 from .steady import SteadySpin
@@ -320,8 +320,8 @@ def simulate_spin(spin: SteadySpin, nutation_deg: float = 1.0, duration: float =
     _check_options(sm, duration, integrator, samples_per_spin, stop_growth, rtol)
     if start not in STARTS:
         raise SloshModelError(f"{sm.source}: start={start!r}: choose one of {', '.join(STARTS)}")
-    from_state = q0 is not None and v0 is not None  # the user's state: no steady spin to refer Q to
     lin, eq, q0, v0, started = _start(spin, nutation_deg, dt is None, q0, v0, start)
+    from_state = started == "state"  # the user's state: no steady spin to refer Q to
     name = choose_integrator(integrator, lin, w, dt, rtol, math.inf if from_state else _real(nutation_deg))
     if name == "etd4" and lin is None:
         raise SloshModelError(f"{sm.source}: integrator='etd4' needs the steady-spin linearisation, which "
@@ -522,18 +522,12 @@ class _Recorder:
     def record(self, t: float, q: np.ndarray, v: np.ndarray) -> tuple[float, np.ndarray]:
         """Record the sample (t, q, v); returns its (energy, angular momentum) for the health check."""
         i, dyn = self.count, self.dyn
-        model, data = dyn.model, dyn.data
-        hg = pin.computeCentroidalMomentum(model, data, q, v)
-        hw = self.h[i]
-        hw[:] = hg.angular
-        self.p[i] = hg.linear
+        theta = rotation_vectors(self.pv, q)
+        p, hw, self.e[i] = dyn.momentum_and_energy(q, v, theta)
         self.t[i] = t
         self.nut[i] = nutation_angle(dyn.base_rotation(q).T @ hw, self.spin_axis)
         self.spin[i] = v[3:6] @ self.spin_axis
-        theta, spring = rotation_vectors_and_energy(self.pv, q)
-        # the centroidal momentum's pass left the link velocities in data: the kinetic energy reads them
-        self.e[i] = float(pin.computeKineticEnergy(model, data)) + spring
-        self.th[i] = theta
+        self.h[i], self.p[i], self.th[i] = hw, p, theta
         om = v[self.iv]
         self.om[i] = om.reshape(-1, 3)
         self.power[i] = float(om @ (self.c * om))
