@@ -191,13 +191,15 @@ def _refuse(sm: SloshModel, prob: _Problem, why: str) -> SloshModelError:
         f"and no equilibrium was found near it: {why}")
 
 
-def _polish(prob: _Problem, dyn: Dynamics, eq: RelativeEquilibrium) -> RelativeEquilibrium:
-    """Plain Newton steps past the tolerance while they still help: quadratic convergence takes the
-    residual to rounding level in one or two, so the pose does not depend on where the tolerance cut."""
-    for _ in range(3):
-        lam, vec = np.linalg.eigh(prob.hessian(eq.q))
-        keep = np.abs(lam) > 1e-10 * np.abs(lam).max()
-        step = -vec[:, keep] @ ((vec[:, keep].T @ prob.gradient(eq.q)) / lam[keep])
+def _polish(prob: _Problem, dyn: Dynamics, eq: RelativeEquilibrium,
+            curvature: "_Curvature") -> RelativeEquilibrium:
+    """Newton steps past the tolerance while they still help: quadratic convergence takes the
+    residual to rounding level in one or two, so the pose does not depend on where the tolerance cut.
+    One fresh Hessian at the pose the search ended on serves every step (the pose then moves by less
+    than the search's tolerance)."""
+    curvature.update(prob.hessian(eq.q))
+    for _ in range(POLISH_STEPS):
+        step = curvature.newton(prob.gradient(eq.q))
         q = prob.pose(eq.q, step)
         axes, v = prob.state(q)
         resid = acceleration_residual(dyn, q, v)
@@ -205,6 +207,30 @@ def _polish(prob: _Problem, dyn: Dynamics, eq: RelativeEquilibrium) -> RelativeE
             break
         eq = RelativeEquilibrium(eq.w, q, v, axes, rotation_vectors(dyn.pivots, q), resid, eq.iterations + 1)
     return eq
+
+
+#: Newton steps of the polish past the tolerance at most (each one gradient, with one Hessian).
+POLISH_STEPS = 4
+#: The search keeps its Hessian (a chord Newton) while each step cuts the largest torque imbalance at
+#: least this much (a fresh finite-difference Hessian costs 2 n gradients, n = 3 x slosh joints; on
+#: random stacks the pose moves little and one or two Hessians do: measured 5-6 before, per search).
+CHORD_CUT = 0.25
+
+
+class _Curvature:
+    """The eigen-decomposition of V_w's Hessian, kept between Newton steps (saddle-free: |lambda|)."""
+
+    def __init__(self, h: np.ndarray):
+        self.update(h)
+
+    def update(self, h: np.ndarray) -> None:
+        self.lam, self.vec = np.linalg.eigh(h)
+        self.big = float(np.abs(self.lam).max()) if self.lam.size else 0.0
+        self.keep = np.abs(self.lam) > 1e-10 * self.big  # drop symmetry directions (e.g. swirl with no spring)
+
+    def newton(self, g: np.ndarray, saddle_free: bool = False) -> np.ndarray:
+        vec, lam = self.vec[:, self.keep], self.lam[self.keep]
+        return -vec @ ((vec.T @ g) / (np.abs(lam) if saddle_free else lam))
 
 
 def relative_equilibrium(sm: SloshModel, *, w: float, axes: StackAxes | None = None,
@@ -233,14 +259,15 @@ def _descend(sm: SloshModel, prob: "_Problem", dyn: Dynamics, q: np.ndarray,
     refuse = refuse or (lambda why: _refuse(sm, prob, why))
     w = prob.w
     energy, g = prob.potential(q), prob.gradient(q)
+    curvature, refresh = None, True
     for it in range(1, MAX_ITERATIONS + 1):
-        lam, vec = np.linalg.eigh(prob.hessian(q))
-        big = np.abs(lam).max()
-        keep = np.abs(lam) > 1e-10 * big  # drop symmetry directions (e.g. swirl with no spring)
-        if not np.any(keep):
+        if curvature is None:
+            curvature = _Curvature(prob.hessian(q))
+        elif refresh:
+            curvature.update(prob.hessian(q))
+        if not np.any(curvature.keep):
             raise refuse("the steady-spin conditions do not depend on the joint angles")
-        comp = vec[:, keep].T @ g
-        step = -vec[:, keep] @ (comp / np.abs(lam[keep]))
+        step = curvature.newton(g, saddle_free=True)
         longest = np.linalg.norm(step.reshape(-1, 3), axis=1).max()
         if longest > MAX_STEP:
             step *= MAX_STEP / longest
@@ -260,13 +287,15 @@ def _descend(sm: SloshModel, prob: "_Problem", dyn: Dynamics, q: np.ndarray,
             raise refuse(f"the search reached a pose where the spring model does not hold: {singular}")
         axes, v = prob.state(q)
         resid = acceleration_residual(dyn, q, v)
-        g = prob.gradient(q)  # (also the next iteration's)
+        g_before, g = g, prob.gradient(q)  # (also the next iteration's)
         # balanced when the accelerations vanish, or the pivot torques do (a slosh body of tiny inertia
         # turns a rounding-level torque into a large acceleration: 1e-15 N m / 1e-9 kg m^2)
-        if resid <= _tolerance(axes, w=w) or _torque_balanced(g, big):
-            return _polish(prob, dyn, RelativeEquilibrium(w, q, v, axes, theta, resid, it))
+        if resid <= _tolerance(axes, w=w) or _torque_balanced(g, curvature.big):
+            return _polish(prob, dyn, RelativeEquilibrium(w, q, v, axes, theta, resid, it), curvature)
         if alpha < 1e-6 and np.linalg.norm(alpha * step) < 1e-14:
             break
+        # keep the Hessian while a full step cut the imbalance well (chord Newton); else a fresh one
+        refresh = not (alpha == 1.0 and np.abs(g).max() <= CHORD_CUT * np.abs(g_before).max())
     raise refuse(f"Newton stalled after {it} iterations with residual acceleration "
                             f"{resid:.3g} 1/s^2")
 
