@@ -222,9 +222,13 @@ ENERGY_SKIP = 1.0 / 3.0
 #: ... and needs this many samples in its window to give a finite error (6 blocks of 4: the fewest
 #: block_error takes)
 ENERGY_MIN_SAMPLES = 24
-#: The stopping rule judges a run from this many samples on (7.5 spins at 8 samples per spin): fewer
-#: nutation periods leave the convergence term too few samples to see a transient by.
-STOP_MIN_SAMPLES = 60
+#: The stopping rule judges a run from this many samples on (5 spins at 8 samples per spin; the window
+#: from ENERGY_SKIP then has 27 samples, 6 blocks): fewer leave the convergence term too few samples to
+#: see a transient by. Measured from 60 (7.5 spins) to 40, default runs from the mode start: on 239
+#: random stacks 0.81x the simulated time (median), all within 2 standard errors either way (largest
+#: 1.15), median |error| 4.0e-6 -> 6.1e-6; on 48 targeted ones (resonance, close tanks, fast growth,
+#: heavy bobs, oblate, Triana) the same, largest 0.67 standard errors.
+STOP_MIN_SAMPLES = 40
 #: The finite-amplitude term is fitted when theta^2 changed by at least this factor over the window
 #: (with less, its regressor is collinear with t: the bias is then below what the window can resolve).
 AMPLITUDE_LEVER = 1.5
@@ -558,4 +562,5 @@ def precise_enough(rel_error: float = 1e-3, slowest_decay: float = math.inf, max
         return (STOP_SIGMAS * fit.relative_error <= rel_error or out_of_reach(fit, rel_error, max_duration)
                 or (integration and integration_limited(fit, rel_error)))
     stop.last = (0, None)
+    stop.min_samples = STOP_MIN_SAMPLES
     return stop

@@ -419,7 +419,8 @@ def _progress(progress: bool, duration: float, name: str):
 MAX_REJECTED = 40
 
 
-#: The caller's stop rule is checked at sample counts growing by this factor (from 64): a check (a fit
+#: The caller's stop rule is checked at sample counts growing by this factor (from its own fewest,
+#: ``stop.min_samples``: slosh_pin.fit.STOP_MIN_SAMPLES; 64 for a rule without one): a check (a fit
 #: of the whole history) costs as much as simulating 5-10 samples, and fewer looks at a fluctuating
 #: error estimate are less likely to stop on a lucky one. At most 20% more samples than needed. With
 #: the ripple fitted (slosh_pin.fit.ripple_tone) the default runs of 15 of 16 stacks measured stop at
@@ -436,7 +437,8 @@ class _Stops:
     def __init__(self, rec, stop_growth, stop, bar):
         self.rec, self.stop_growth, self.stop, self.bar = rec, stop_growth, stop, bar
         self.theta0 = rec.nut[0]
-        self.next_check = 64
+        # the first check where the rule can first say yes (its fewest samples), else at 64
+        self.next_check = max(1, int(getattr(stop, "min_samples", 64)))
 
     def __call__(self, t: float) -> bool:
         rec = self.rec
