@@ -11,7 +11,10 @@ slosh_pin: ``sp.time_constant(sm, rpm, "simulate")`` as shipped: from NUTATION_D
 run stopped by its fit's own precision rule (two standard errors within 0.1%). MuJoCo: the largest RK4
 step of a ladder that runs 20 s without blowing up (nutation < 3x, finite), halved until its tau is
 within 0.1%, for the shortest duration (5 s, doubling) whose log-fit of the nutation angle (the paper's
-fit) is within 0.1% of linear; the time is that one run (the search is not counted). Ratios are medians of interleaved repeats in this run (the machine is shared).
+fit) is within 0.1% of linear; the time is that one run (the search is not counted). A second MuJoCo
+column, *told, settled*, takes the shortest such duration whose doubled run is within 0.1% too: a
+short run's angle fit can cross the answer by luck (the off-axis slug's 5 s run lands at +0.09%, its
+6 s run at +13%). Ratios are medians of interleaved repeats in this run (the machine is shared).
 """
 from __future__ import annotations
 
@@ -142,21 +145,29 @@ def mujoco_self_judged(sm, rpm, m, dt: float, slowest_decay: float) -> dict:
         d = min(2 * d, SIM_DURATION)
 
 
-def mujoco_route(sm, rpm, m, ref: float, d0: float) -> dict | None:
-    """Largest stable RK4 step, halved until within TOL; the shortest duration (from d0, doubling) within TOL."""
+def mujoco_route(sm, rpm, m, ref: float, d0: float, converged: bool = False) -> dict | None:
+    """Largest stable RK4 step, halved until within TOL; the shortest duration (from d0, doubling) within
+    TOL. converged: the shortest whose run of twice the duration is within TOL too (the fit has
+    settled there, not crossed the answer by luck: on the off-axis slug, 5 s lands within 0.09%, 6 s
+    is 13% off and 10 s 1.3%)."""
     stable = [dt for dt in MJ_STEPS if _stable(sm, rpm, m, dt)]
     if not stable:
         return None
     first = stable[0]
+    durations = [d0 * 2**k for k in range(20) if d0 * 2**k <= 600.0]
     for dt in MJ_STEPS[MJ_STEPS.index(first):]:
-        d = d0
-        while d <= 600.0:
+        taus = []
+        for d in durations:
             tau = _mj_tau(sm, rpm, m, dt, d)
             if not math.isfinite(tau):
                 break
-            if abs(tau / ref - 1) <= TOL:
+            taus.append(tau)
+            within = [abs(x / ref - 1) <= TOL for x in taus]
+            if converged and len(taus) >= 2 and within[-2] and within[-1]:
+                return {"dt_s": dt, "largest_stable_dt_s": first, "duration_s": durations[len(taus) - 2],
+                        "tau_s": taus[-2]}
+            if not converged and within[-1]:
                 return {"dt_s": dt, "largest_stable_dt_s": first, "duration_s": d, "tau_s": tau}
-            d *= 2
     return None
 
 
@@ -214,6 +225,7 @@ def _run(workdir, quick: bool) -> dict:
         fit, hist = sim.detail
         m = mjcf.compile_model(sm)
         mj = mujoco_route(sm, rpm, m, lin.tau_s, MJ_FIRST_S)
+        settled = mujoco_route(sm, rpm, m, lin.tau_s, MJ_FIRST_S, converged=True)
         # MuJoCo's runs start from the neutral pose: its energy reference holds only where that is steady spin
         judged = (None if lin.detail.equilibrium.deflected else
                   mujoco_self_judged(sm, rpm, m, mj["dt_s"] if mj else MJ_STEPS[-1], lin.detail.slowest_decay))
@@ -222,14 +234,20 @@ def _run(workdir, quick: bool) -> dict:
             calls["mujoco_judged"] = judged.pop("call")
         if mj:
             calls["mujoco"] = lambda sm=sm, rpm=rpm, m=m, mj=mj: _mj_tau(sm, rpm, m, mj["dt_s"], mj["duration_s"])
+        if settled and settled != mj:
+            calls["mujoco_settled"] = (lambda sm=sm, rpm=rpm, m=m, r=settled:
+                                       _mj_tau(sm, rpm, m, r["dt_s"], r["duration_s"]))
         timing = time_interleaved(calls, repeats)
         t_sp = timing["slosh_pin"]["median"]
         t_mj = timing["mujoco"]["median"] if mj else math.nan
         t_judged = timing["mujoco_judged"]["median"] if judged else math.nan
+        t_settled = (math.nan if not settled else
+                     timing["mujoco_settled"]["median"] if "mujoco_settled" in timing else t_mj)
         err = sim.tau_s / lin.tau_s - 1
         out[kind] = {"rpm": rpm, "tau_linear_s": lin.tau_s, "tau_simulate_s": sim.tau_s,
                      "tau_err_s": sim.tau_err_s, "error": err, "integrator": hist.integrator,
-                     "simulated_s": float(hist.t[-1]), "mujoco": mj, "mujoco_judged": judged,
+                     "simulated_s": float(hist.t[-1]), "mujoco": mj, "mujoco_settled": settled,
+                     "mujoco_judged": judged, "ratio_settled_mujoco_over_slosh_pin": t_settled / t_sp,
                      "timing_s": timing, "ratio_mujoco_over_slosh_pin": t_mj / t_sp,
                      "ratio_judged_mujoco_over_slosh_pin": t_judged / t_sp}
         judged_text = ("n/a (MuJoCo starts off the deflected steady spin)" if not judged else
@@ -240,13 +258,18 @@ def _run(workdir, quick: bool) -> dict:
                      f"{hist.integrator}, {hist.t[-1]:.0f} s", fmt_s(t_sp),
                      (f"dt {mj['dt_s']:g} (stable {mj['largest_stable_dt_s']:g}), {mj['duration_s']:g} s"
                       if mj else "not within 0.1%"), fmt_s(t_mj), f"{t_mj / t_sp:.1f}x",
+                     (f"dt {settled['dt_s']:g}, {settled['duration_s']:g} s" if settled else "not within 0.1%"),
+                     fmt_s(t_settled), f"{t_settled / t_sp:.1f}x",
                      judged_text, fmt_s(t_judged), f"{t_judged / t_sp:.1f}x"])
     ratios = {k: v["ratio_mujoco_over_slosh_pin"] for k, v in out.items()}
     within = all(abs(v["error"]) <= TOL for v in out.values())
     damped = out[list(kinds)[-1]]["ratio_mujoco_over_slosh_pin"]
     judged = {k: v["ratio_judged_mujoco_over_slosh_pin"] for k, v in out.items()}
+    settled = {k: v["ratio_settled_mujoco_over_slosh_pin"] for k, v in out.items()}
     targets = {"every simulated tau within 0.1% of linear": within,
                "no slower than MuJoCo RK4 (told the answer) on every kind": all(r >= 1 for r in ratios.values()),
+               "no slower than MuJoCo RK4 (told, settled) on every kind": all(r >= 1 for r in settled.values()
+                                                                              if math.isfinite(r)),
                "no slower than MuJoCo RK4 (same stop rule) on every kind": all(r >= 1 for r in judged.values()
                                                                                if math.isfinite(r)),
                ">= 10x faster on the heavily damped kind (told the answer)": damped >= 10}
@@ -257,11 +280,12 @@ def _run(workdir, quick: bool) -> dict:
     text = "\n".join([
         table(["stack", "rpm", "tau linear (s)", "slosh_pin simulate (s)", "slosh_pin run",
                "slosh_pin time", "MuJoCo RK4 route (told the answer)", "MuJoCo time", "MuJoCo / slosh_pin",
+               "MuJoCo told, settled (2x the run within too)", "its time", "MuJoCo / slosh_pin",
                "MuJoCo, same stop rule", "its time", "MuJoCo / slosh_pin"], rows),
         "one right-hand side, one-tank stack (medians): " + ", ".join(
             f"{k} {fmt_s(v)} ({v / stages['pin.aba']:.1f}x pin.aba)" for k, v in stages.items()),
         f"4 x 2 simulate sweep (three-tank ring, damping 1-100 N m s/rad, 20/60 rpm), 2 workers: "
         f"{sw['wall_s']:.1f} s, {sw['points']} points, {len(sw['errors'])} failed",
         "targets: " + "; ".join(f"{k}: {'MET' if v else 'NOT MET'}" for k, v in targets.items())])
-    return {"kinds": out, "ratios": ratios, "judged_ratios": judged, "stage_cost_s": stages, "sweep_4x2": sw, "targets": targets,
+    return {"kinds": out, "ratios": ratios, "judged_ratios": judged, "settled_ratios": settled, "stage_cost_s": stages, "sweep_4x2": sw, "targets": targets,
             "text": text}
