@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 import slosh_pin as sp
-from slosh_pin.fit import block_error, fit_history, fit_time_constant, precise_enough, settled_time
+from slosh_pin.fit import (STOP_MIN_SAMPLES, block_error, fit_history, fit_time_constant, precise_enough,
+                           settled_time)
 from slosh_pin.history import History
 from slosh_pin.timeconst import PRECISION, SIM_DURATION
 
@@ -87,7 +88,9 @@ def test_exact_exponential_fits_exactly_and_stops():
     f = fit_time_constant(t, nut)
     assert f.tau_s == pytest.approx(1000.0, rel=1e-9) and f.tau_err_s < 1e-6
     assert precise_enough(1e-3)(_synthetic(t, nut))
-    assert not precise_enough(1e-3)(_synthetic(t[:50], nut[:50]))  # too few samples to judge
+    few = STOP_MIN_SAMPLES - 1  # too few samples to judge, however clean
+    assert not precise_enough(1e-3)(_synthetic(t[:few], nut[:few]))
+    assert precise_enough(1e-3)(_synthetic(t[:few + 1], nut[:few + 1]))
     # the energy fit of the same growth: Q ~ -theta^2, with a 1 % ripple of the angle left out of Q
     q = -3.0 * nut ** 2
     f = fit_history(_synthetic(t, nut * (1 + 0.01 * np.sin(9.0 * t)), q))

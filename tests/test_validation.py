@@ -413,6 +413,31 @@ def test_lopsided_linear_and_simulated_tau_agree(lopsided):
     assert sim.tau_s == pytest.approx(lin.tau_s, rel=2e-3)  # measured: 4e-5
 
 
+@pytest.mark.parametrize("spring", ["rotvec", "euler_xyz"])
+def test_chord_newton_lands_where_full_newton_would(tmp_path, spring):
+    """The search keeps its Hessian between steps (chord Newton): on a stack pulled far from neutral
+    (three pendulums hanging along -z at different radii and heights, products of inertia, so every
+    joint swings out and the axis tilts), the pose it returns is a relative equilibrium to rounding,
+    and a full Newton step from it, with a fresh Hessian, does not move it."""
+    from slosh_pin.equilibrium import _Problem
+    tanks = [_pendulum("p1", (0.8, 0, 1.0), (0, 0, -0.15), k=30.0, mass=40.0, inertia=(0.02, 0.02, 0.05)),
+             _pendulum("p2", (-0.3, 0.5, 0.7), (0.02, 0, -0.2), k=12.0, mass=15.0, inertia=(0.01, 0.03, 0.02)),
+             _pendulum("p3", (0.1, -0.6, 1.2), (0, -0.05, -0.1), k=20.0, mass=25.0, inertia=(0.05, 0.05, 0.05))]
+    core = builder.core_for_totals("core", 3000.0, (0.02, -0.01, 0.5),
+                                   ((1800.0, 60.0, -40.0), (60.0, 1750.0, 30.0), (-40.0, 30.0, 600.0)), tanks)
+    text = builder.write_urdf("eq3", core, tanks)
+    if spring != "rotvec":
+        text = text.replace("<slosh joint=", f'<slosh spring="{spring}" joint=')
+    sm = sp.load(write(tmp_path, text, f"eq3_{spring}.urdf"))
+    eq = relative_equilibrium(sm, w=W)
+    assert eq.deflected and min(eq.deflection_deg) > 10
+    assert eq.residual < 1e-11
+    prob = _Problem(sm, w=W)
+    g = prob.gradient(eq.q)
+    step = -np.linalg.solve(prob.hessian(eq.q), g)
+    assert np.abs(step).max() < 1e-10  # rad: full Newton agrees with the pose
+
+
 def test_radial_pendulum_needs_no_search(tmp_path):
     """Pendulums pointing radially outward from pivots at the CM's height, in a symmetric pair: the
     neutral pose is already an equilibrium, used as is (no Newton iteration)."""
