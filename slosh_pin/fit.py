@@ -229,6 +229,17 @@ ENERGY_MIN_SAMPLES = 24
 #: 1.15), median |error| 4.0e-6 -> 6.1e-6; on 48 targeted ones (resonance, close tanks, fast growth,
 #: heavy bobs, oblate, Triana) the same, largest 0.67 standard errors.
 STOP_MIN_SAMPLES = 40
+#: ... and spans this many spins (40 samples at the default 8 per spin span 4.875; at a higher
+#: samples_per_spin, 40 samples would span less)
+STOP_MIN_SPINS = 4.5
+#: A run gives up (out of reach, or its integrator's drift: :func:`precise_enough`) only from this many
+#: samples on, and its second check is here (the checks that follow are where they were with a first
+#: check at 64: a run stops no later than it did then). An independent review of a first check at 40
+#: found a 40-sample window's scatter read as drift (a slow stack, tau = 7.9e5 s, then retried and
+#: ran 600 s where 64 samples sufficed for a clean 20 s run), a 0.3 deg rate start's give-up report
+#: an error bar 30x too small, and, with checks growing 1.2x from 40, runs that 64 would have stopped
+#: going on 2-3x longer.
+GIVE_UP_MIN_SAMPLES = 64
 #: The finite-amplitude term is fitted when theta^2 changed by at least this factor over the window
 #: (with less, its regressor is collinear with t: the bias is then below what the window can resolve).
 AMPLITUDE_LEVER = 1.5
@@ -549,18 +560,23 @@ def precise_enough(rel_error: float = 1e-3, slowest_decay: float = math.inf, max
     samples so far (:func:`fit_history`, with ``slowest_decay``) has STOP_SIGMAS standard errors of
     1/tau within ``rel_error`` of 1/tau, or once that is out of reach of a run of ``max_duration`` s
     (:func:`out_of_reach`, or with ``integration`` :func:`integration_limited`: running on would not
-    tighten it). ``stop.last``: (samples, fit) of its last
+    tighten it; judged from GIVE_UP_MIN_SAMPLES on). It judges nothing before STOP_MIN_SAMPLES
+    samples and STOP_MIN_SPINS spins. ``stop.last``: (samples, fit) of its last
     fit, so the caller need not fit the same history again."""
     def stop(history) -> bool:
-        if len(history.t) < STOP_MIN_SAMPLES or not np.all(history.nutation > 0):
+        n = len(history.t)
+        spins = (history.t[-1] - history.t[0]) * history.w / (2 * math.pi) if n else 0.0
+        if n < STOP_MIN_SAMPLES or 0 < spins < STOP_MIN_SPINS or not np.all(history.nutation > 0):
             return False
         try:
             fit = fit_history(history, slowest_decay=slowest_decay)
         except SloshModelError:  # too few usable samples yet
             return False
         stop.last = (len(history.t), fit)
-        return (STOP_SIGMAS * fit.relative_error <= rel_error or out_of_reach(fit, rel_error, max_duration)
-                or (integration and integration_limited(fit, rel_error)))
+        if STOP_SIGMAS * fit.relative_error <= rel_error:
+            return True
+        return n >= GIVE_UP_MIN_SAMPLES and (out_of_reach(fit, rel_error, max_duration)
+                                             or (integration and integration_limited(fit, rel_error)))
     stop.last = (0, None)
-    stop.min_samples = STOP_MIN_SAMPLES
+    stop.min_samples, stop.give_up_samples = STOP_MIN_SAMPLES, GIVE_UP_MIN_SAMPLES
     return stop

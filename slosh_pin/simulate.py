@@ -420,7 +420,8 @@ MAX_REJECTED = 40
 
 
 #: The caller's stop rule is checked at sample counts growing by this factor (from its own fewest,
-#: ``stop.min_samples``: slosh_pin.fit.STOP_MIN_SAMPLES; 64 for a rule without one): a check (a fit
+#: ``stop.min_samples``: slosh_pin.fit.STOP_MIN_SAMPLES, 64 for a rule without one; after that first
+#: look, next at ``stop.give_up_samples`` if later: slosh_pin.fit.GIVE_UP_MIN_SAMPLES): a check (a fit
 #: of the whole history) costs as much as simulating 5-10 samples, and fewer looks at a fluctuating
 #: error estimate are less likely to stop on a lucky one. At most 20% more samples than needed. With
 #: the ripple fitted (slosh_pin.fit.ripple_tone) the default runs of 15 of 16 stacks measured stop at
@@ -449,7 +450,8 @@ class _Stops:
             if ratio > self.stop_growth or ratio < 1.0 / self.stop_growth:
                 return True
         if self.stop is not None and rec.count >= self.next_check:
-            self.next_check = int(rec.count * CHECK_GROWTH) + 1
+            # after an early first look, the next where the rule can also give up (then CHECK_GROWTH)
+            self.next_check = max(int(rec.count * CHECK_GROWTH) + 1, int(getattr(self.stop, "give_up_samples", 0)))
             return bool(self.stop(rec.snapshot()))
         return False
 
