@@ -21,7 +21,10 @@ a is an eigenvector, so only I_cm's dependence on u enters). :func:`relative_equ
 r(u) = 0 by Newton's method from the neutral pose, with the Hessian dr/du by central differences. Newton
 is "saddle-free" (the Hessian's eigenvalues taken in absolute value) and backtracks on V_w, so it goes
 *down* the potential: to the equilibrium the damped slosh body settles into (e.g. a pendulum swung out
-to point away from the spin axis), not to the unstable one pointing inward.
+to point away from the spin axis), not to the unstable one pointing inward. From the neutral pose it
+is a chord Newton (one Hessian serves while the steps converge fast, :data:`CHORD_CUT`), and a polish
+with one fresh Hessian then takes the residual to rounding; the fall from a saddle
+(:func:`escape_saddle`) takes full Newton steps.
 
 When the neutral pose already satisfies the conditions (to :data:`EQUILIBRIUM_RTOL`), it is used as is:
 the bundled models' numbers are unchanged.
@@ -120,8 +123,9 @@ def _tolerance(axes: StackAxes, *, w: float) -> float:
 
 def _torque_balanced(g: np.ndarray, stiffness: float) -> bool:
     """The joints' torque imbalance g = r(u) (N m) below what EQUILIBRIUM_RTOL rad of joint angle would
-    make at the effective potential's largest curvature ``stiffness`` (N m/rad): a scale of the bodies
-    themselves, not of the stack (a 3e-4 kg pendulum's torques are far below any stack-sized one)."""
+    make at the effective potential's largest curvature ``stiffness`` (N m/rad, from the search's last
+    Hessian): a scale of the bodies themselves, not of the stack (a 3e-4 kg pendulum's torques are far
+    below any stack-sized one)."""
     return float(np.abs(g).max()) <= EQUILIBRIUM_RTOL * stiffness
 
 
@@ -211,9 +215,12 @@ def _polish(prob: _Problem, dyn: Dynamics, eq: RelativeEquilibrium,
 
 #: Newton steps of the polish past the tolerance at most (each one gradient, with one Hessian).
 POLISH_STEPS = 4
-#: The search keeps its Hessian (a chord Newton) while each step cuts the largest torque imbalance at
-#: least this much (a fresh finite-difference Hessian costs 2 n gradients, n = 3 x slosh joints; on
-#: random stacks the pose moves little and one or two Hessians do: measured 5-6 before, per search).
+#: The search from the neutral pose keeps its Hessian (a chord Newton) while each step cuts the largest
+#: torque imbalance at least this much (a fresh finite-difference Hessian costs 2 n gradients, n = 3 x
+#: slosh joints). Measured per search, old -> new: 4.8 -> 2.7 Hessians and 83 -> 51 gradients on 400
+#: random stacks, 7.0 -> 4.1 and 98 -> 65 on 1,200 far from neutral (tilted arms, weak springs, Euler
+#: springs, 0.01-300 kg bobs, products of inertia; an independent review): the linearisation's CPU
+#: 0.81-0.86x, taus within 4e-6 (the largest on stacks whose |tau| > 1e5 s: rounding), no new refusal.
 CHORD_CUT = 0.25
 
 
@@ -253,9 +260,10 @@ def relative_equilibrium(sm: SloshModel, *, w: float, axes: StackAxes | None = N
 
 
 def _descend(sm: SloshModel, prob: "_Problem", dyn: Dynamics, q: np.ndarray,
-             refuse=None) -> RelativeEquilibrium:
+             refuse=None, chord: bool = True) -> RelativeEquilibrium:
     """Saddle-free Newton with backtracking on V_w from pose q to the relative equilibrium below it;
-    refuse(why) makes the error when there is none (default: :func:`_refuse`)."""
+    refuse(why) makes the error when there is none (default: :func:`_refuse`). chord: keep the
+    Hessian while full steps cut the imbalance CHORD_CUT-fold (else a fresh one every step)."""
     refuse = refuse or (lambda why: _refuse(sm, prob, why))
     w = prob.w
     energy, g = prob.potential(q), prob.gradient(q)
@@ -295,7 +303,7 @@ def _descend(sm: SloshModel, prob: "_Problem", dyn: Dynamics, q: np.ndarray,
         if alpha < 1e-6 and np.linalg.norm(alpha * step) < 1e-14:
             break
         # keep the Hessian while a full step cut the imbalance well (chord Newton); else a fresh one
-        refresh = not (alpha == 1.0 and np.abs(g).max() <= CHORD_CUT * np.abs(g_before).max())
+        refresh = not (chord and alpha == 1.0 and np.abs(g).max() <= CHORD_CUT * np.abs(g_before).max())
     raise refuse(f"Newton stalled after {it} iterations with residual acceleration "
                             f"{resid:.3g} 1/s^2")
 
@@ -338,7 +346,10 @@ def escape_saddle(sm: SloshModel, eq: RelativeEquilibrium,
             f"steady-spin pose at {w:.6g} rad/s (its pivot spring is weaker than the centrifugal pull of its "
             f"own tilt: the effective potential curves down, {lam.min():.4g} N m/rad), and no stable "
             f"equilibrium was found off it: {why}")
-    found = [_descend(sm, prob, dyn, prob.pose(eq.q, sign * kick), refuse) for sign in (1.0, -1.0)]
+    # full Newton here: a fall from a saddle may have several wells, and which one a descent reaches
+    # depends on its path (an independent review: the chord changed the well on 126 of 560 on-axis
+    # tip-over stacks of 2-3 pendulums); the full steps keep the path this search always took
+    found = [_descend(sm, prob, dyn, prob.pose(eq.q, sign * kick), refuse, chord=False) for sign in (1.0, -1.0)]
     energy = [prob.potential(f.q) for f in found]
     low = min(energy)
     keep = [f for f, e in zip(found, energy) if e <= low + 1e-9 * abs(low)]

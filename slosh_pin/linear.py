@@ -150,15 +150,25 @@ def settle(sm: SloshModel, eq: RelativeEquilibrium, dyn: Dynamics) -> tuple[Line
     and, when the stack tips to nowhere the model holds, the error saying so (else None)."""
     lin = linearize_at(sm, eq, dyn)
     escape_error = None
-    if lin.unstable_modes.size:
+    for _ in range(ESCAPE_ROUNDS):
+        if not lin.unstable_modes.size:
+            break
         try:
-            fallen = escape_saddle(sm, eq, dyn)
+            fallen = escape_saddle(sm, lin.equilibrium, dyn)
         except SloshModelError as e:  # it tips, to nowhere the model holds: no time constant
             escape_error, fallen = e, []
-        if fallen:
-            # of the equally low poses (mirror images the spin sense tells apart), the worst case
-            lin = max((linearize_at(sm, f, dyn) for f in fallen), key=lambda r: r.nutation_eigenvalue.real)
+        if not fallen:
+            break
+        # of the equally low poses (mirror images the spin sense tells apart), the worst case
+        lin = max((linearize_at(sm, f, dyn) for f in fallen), key=lambda r: r.nutation_eigenvalue.real)
     return lin, escape_error
+
+
+#: A fall from a saddle of V_w can end on another saddle (Newton stops where the gradient vanishes:
+#: with several pendulums tipping, one may still tip along a second direction); the fall is repeated
+#: from there, at most this many times in all, while a slosh mode still grows and V_w still curves
+#: down somewhere.
+ESCAPE_ROUNDS = 4
 
 
 def refuse_unstable_spin(sm: SloshModel, lin: LinearResult, escape_error: SloshModelError | None) -> None:

@@ -220,3 +220,45 @@ def test_readme_tipping_numbers(triana_pendulum):
     sm = with_k(triana_pendulum, 5.0)
     tipped = sp.linearize(sm, 60).equilibrium
     assert tipped.axes.i_spin / stack_axes(sm).i_spin - 1 == pytest.approx(2.8e-4, abs=0.05e-4)
+
+
+def _two_tipping_pendulums(tmp_path) -> sp.SloshModel:
+    """Two inverted pendulums on the spin axis (arms along +z), both springs below their k_c at 30 rpm
+    (0.86 and 0.97 of it), Euler-angle springs: both tip. A review's generated stack (tip.py case 223)."""
+    tanks = [Pendulum("p0", "bob0", (0, 0, 0.4947), (0, 0, 0.0638), 4.536, (0.001706,) * 3,
+                      (0.15744, 0.18953, 0.15744), (0.00246,) * 3),
+             Pendulum("p1", "bob1", (0, 0, 1.0583), (0, 0, 0.2569), 31.53, (0.12457,) * 3,
+                      (19.836, 18.691, 19.836), (1.206,) * 3)]
+    core = core_for_totals("core", 1500.0, (0, 0, 0.6), (1100.0, 1050.0, 400.0), tanks)
+    path = tmp_path / "two_tip.urdf"
+    path.write_text(write_urdf("two_tip", core, tanks).replace("<slosh joint=", '<slosh spring="euler_xyz" joint='))
+    return sp.load(path)
+
+
+def test_a_fall_that_ends_on_a_saddle_falls_on(tmp_path):
+    """The first fall from the neutral pose tips one pendulum and stops on a saddle of V_w (the other
+    still tips: a slosh mode grows there, 0.17 1/s; this used to be refused); the fall is repeated from
+    it (linear.ESCAPE_ROUNDS) to where both have tipped, a minimum of V_w. The full simulation agrees
+    twice. Started a hair off the neutral pose, its damped pendulums settle at the equilibrium's angles
+    for the spin rate they end at (the tipped stack's larger spin inertia slows it, 3.14159 -> 3.14044
+    rad/s at constant momentum: 25.909 and 15.593 deg against 25.971 and 15.709 at 30 rpm). Started at
+    the equilibrium, it gives the linear time constant."""
+    sm = _two_tipping_pendulums(tmp_path)
+    w = math.pi  # 30 rpm
+    first = escape_saddle(sm, relative_equilibrium(sm, w=w))
+    assert linear.linearize_at(sm, first[0], sp.dynamics.Dynamics(sm)).unstable_modes.size  # a saddle
+    lin = sp.linearize(sm, 30)
+    assert not lin.unstable_modes.size
+    assert potential_curvature(sm, w=w, q=lin.equilibrium.q).min() > -1e-9
+    assert min(lin.equilibrium.deflection_deg) > 10  # both have tipped
+    q0 = pin.neutral(sm.model)
+    v0 = steady_spin_velocity(sm, stack_axes(sm), w=w)
+    v0[6:] += 1e-3  # rad/s on every joint axis: off the unstable neutral pose
+    h = sp.simulate(sm, 30, duration=600.0, q0=q0, v0=v0, stop_growth=None, samples_per_spin=2)
+    settled = np.degrees(np.linalg.norm(h.joint_angles[-100:], axis=2)).mean(axis=0)
+    w_end = float(np.mean(h.spin_rate[-100:]))
+    assert w_end < w - 1e-4
+    there = linear.linearize(sm, w=w_end).equilibrium.deflection_deg
+    assert settled == pytest.approx(there, abs=0.02)
+    sim = sp.time_constant(sm, 30, "simulate")
+    assert sim.tau_s == pytest.approx(lin.tau_s, abs=2 * sim.tau_err_s) and not sim.warning
