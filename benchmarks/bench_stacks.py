@@ -12,9 +12,9 @@ run stopped by its fit's own precision rule (two standard errors within 0.1%). M
 step of a ladder that runs 20 s without blowing up (nutation < 3x, finite), halved until its tau is
 within 0.1%, for the shortest duration (5 s, doubling) whose log-fit of the nutation angle (the paper's
 fit) is within 0.1% of linear; the time is that one run (the search is not counted). A second MuJoCo
-column, *told, settled*, takes the shortest such duration whose doubled run is within 0.1% too: a
-short run's angle fit can cross the answer by luck (the off-axis slug's 5 s run lands at +0.09%, its
-6 s run at +13%). Ratios are medians of interleaved repeats in this run (the machine is shared).
+column, *told, settled*, takes the shortest such duration whose doubled run (at most 600 s) is within
+0.1% too: a short run's angle fit can cross the answer by luck (the off-axis slug's 5 s run lands at
++0.09%, its 10 s run at +1.3%). A kind MuJoCo never settles on counts as met in that target. Ratios are medians of interleaved repeats in this run (the machine is shared).
 """
 from __future__ import annotations
 
@@ -147,14 +147,16 @@ def mujoco_self_judged(sm, rpm, m, dt: float, slowest_decay: float) -> dict:
 
 def mujoco_route(sm, rpm, m, ref: float, d0: float, converged: bool = False) -> dict | None:
     """Largest stable RK4 step, halved until within TOL; the shortest duration (from d0, doubling) within
-    TOL. converged: the shortest whose run of twice the duration is within TOL too (the fit has
-    settled there, not crossed the answer by luck: on the off-axis slug, 5 s lands within 0.09%, 6 s
-    is 13% off and 10 s 1.3%)."""
+    TOL. converged: the shortest whose run of twice the duration (at most SIM_DURATION) is within TOL
+    too (the fit has settled there, not crossed the answer by luck: on the off-axis slug the 5 s run
+    lands at +0.09%, the 10 s one at +1.3%, 20 s -0.8%, 40 s -0.12%, 80 s and 160 s within)."""
     stable = [dt for dt in MJ_STEPS if _stable(sm, rpm, m, dt)]
     if not stable:
         return None
     first = stable[0]
     durations = [d0 * 2**k for k in range(20) if d0 * 2**k <= 600.0]
+    if converged and durations[-1] < SIM_DURATION:
+        durations.append(SIM_DURATION)  # the doubled run of the last one, capped
     for dt in MJ_STEPS[MJ_STEPS.index(first):]:
         taus = []
         for d in durations:
@@ -258,7 +260,8 @@ def _run(workdir, quick: bool) -> dict:
                      f"{hist.integrator}, {hist.t[-1]:.0f} s", fmt_s(t_sp),
                      (f"dt {mj['dt_s']:g} (stable {mj['largest_stable_dt_s']:g}), {mj['duration_s']:g} s"
                       if mj else "not within 0.1%"), fmt_s(t_mj), f"{t_mj / t_sp:.1f}x",
-                     (f"dt {settled['dt_s']:g}, {settled['duration_s']:g} s" if settled else "not within 0.1%"),
+                     (f"dt {settled['dt_s']:g}, {settled['duration_s']:g} s" if settled
+                      else "never settles within 0.1% by 600 s"),
                      fmt_s(t_settled), f"{t_settled / t_sp:.1f}x",
                      judged_text, fmt_s(t_judged), f"{t_judged / t_sp:.1f}x"])
     ratios = {k: v["ratio_mujoco_over_slosh_pin"] for k, v in out.items()}
