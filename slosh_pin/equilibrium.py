@@ -217,11 +217,17 @@ def _polish(prob: _Problem, dyn: Dynamics, eq: RelativeEquilibrium,
 POLISH_STEPS = 4
 #: The search from the neutral pose keeps its Hessian (a chord Newton) while each step cuts the largest
 #: torque imbalance at least this much (a fresh finite-difference Hessian costs 2 n gradients, n = 3 x
-#: slosh joints). Measured per search, old -> new: 4.8 -> 2.7 Hessians and 83 -> 51 gradients on 400
-#: random stacks, 7.0 -> 4.1 and 98 -> 65 on 1,200 far from neutral (tilted arms, weak springs, Euler
-#: springs, 0.01-300 kg bobs, products of inertia; an independent review): the linearisation's CPU
-#: 0.81-0.86x, taus within 4e-6 (the largest on stacks whose |tau| > 1e5 s: rounding), no new refusal.
+#: slosh joints). Measured per search on 239 random stacks, full Newton -> chord: 4.9 -> 3.1 Hessians,
+#: 88 -> 59 gradients, equilibrium and linearisation 0.73x the time. An independent review (without
+#: CHORD_STEP) found 7.0 -> 4.1 Hessians on 1,200 stacks far from neutral (tilted arms, weak springs,
+#: Euler springs, 0.01-300 kg bobs, products of inertia), taus within 4e-6 (the largest on stacks with
+#: |tau| > 1e5 s: rounding), no new refusal.
 CHORD_CUT = 0.25
+#: ... and only once its steps are this small (largest joint, rad): through a large swing (a pendulum
+#: off the axis falling between wells) every step takes a fresh Hessian, as the full Newton search
+#: always did, so the well it reaches is the one it reached (an independent review: without this
+#: limit the chord changed the well on 6 of 600 tip-over stacks with pivots off the axis)
+CHORD_STEP = 0.05
 
 
 class _Curvature:
@@ -303,7 +309,8 @@ def _descend(sm: SloshModel, prob: "_Problem", dyn: Dynamics, q: np.ndarray,
         if alpha < 1e-6 and np.linalg.norm(alpha * step) < 1e-14:
             break
         # keep the Hessian while a full step cut the imbalance well (chord Newton); else a fresh one
-        refresh = not (chord and alpha == 1.0 and np.abs(g).max() <= CHORD_CUT * np.abs(g_before).max())
+        refresh = not (chord and alpha == 1.0 and longest <= CHORD_STEP
+                       and np.abs(g).max() <= CHORD_CUT * np.abs(g_before).max())
     raise refuse(f"Newton stalled after {it} iterations with residual acceleration "
                             f"{resid:.3g} 1/s^2")
 
@@ -332,6 +339,9 @@ def escape_saddle(sm: SloshModel, eq: RelativeEquilibrium,
     """
     dyn, w = dyn or Dynamics(sm), eq.w
     prob = _Problem(sm, w=w)
+    where = ("its steady-spin pose" if not eq.deflected else
+             "its deflected pose (slosh joints turned " + ", ".join(f"{d:.3g}" for d in eq.deflection_deg)
+             + " deg)")
     lam, vec = np.linalg.eigh(prob.hessian(eq.q))
     if not lam.size or not lam.min() < -1e-9 * np.abs(lam).max():
         return []
@@ -342,9 +352,9 @@ def escape_saddle(sm: SloshModel, eq: RelativeEquilibrium,
 
     def refuse(why: str) -> SloshModelError:
         return SloshModelError(
-            f"{sm.source}: slosh body {_body_link(sm, sj.joint_id)!r} (joint {sj.name!r}) tips over from its "
-            f"steady-spin pose at {w:.6g} rad/s (its pivot spring is weaker than the centrifugal pull of its "
-            f"own tilt: the effective potential curves down, {lam.min():.4g} N m/rad), and no stable "
+            f"{sm.source}: slosh body {_body_link(sm, sj.joint_id)!r} (joint {sj.name!r}) tips over from "
+            f"{where} at {w:.6g} rad/s (its pivot spring is weaker than the centrifugal pull of its own "
+            f"tilt: the effective potential curves down there, {lam.min():.4g} N m/rad), and no stable "
             f"equilibrium was found off it: {why}")
     # full Newton here: a fall from a saddle may have several wells, and which one a descent reaches
     # depends on its path (an independent review: the chord changed the well on 126 of 560 on-axis

@@ -222,23 +222,21 @@ ENERGY_SKIP = 1.0 / 3.0
 #: ... and needs this many samples in its window to give a finite error (6 blocks of 4: the fewest
 #: block_error takes)
 ENERGY_MIN_SAMPLES = 24
-#: The stopping rule judges a run from this many samples on (5 spins at 8 samples per spin; the window
-#: from ENERGY_SKIP then has 27 samples, 6 blocks): fewer leave the convergence term too few samples to
-#: see a transient by. Measured from 60 (7.5 spins) to 40, default runs from the mode start: on 239
-#: random stacks 0.81x the simulated time (median), all within 2 standard errors either way (largest
-#: 1.15), median |error| 4.0e-6 -> 6.1e-6; on 48 targeted ones (resonance, close tanks, fast growth,
-#: heavy bobs, oblate, Triana) the same, largest 0.67 standard errors.
+#: The stopping rule takes a first look at a run at this many samples (5 spins at 8 samples per spin;
+#: the window from ENERGY_SKIP then has 27 samples, 6 blocks), if they span STOP_MIN_SPINS spins (40
+#: samples at the default 8 per spin span 4.875): fewer leave the convergence term too few samples to
+#: see a transient by. Its next look is at GIVE_UP_MIN_SAMPLES and on from there as before this first
+#: look existed (slosh_pin.simulate.CHECK_GROWTH). On 239 random stacks at the defaults, 92 stop at
+#: the first look (0.62x the simulated time): CPU 0.88x at the median (with the chord search of
+#: slosh_pin.equilibrium), all within 2 standard errors (largest 1.15).
 STOP_MIN_SAMPLES = 40
-#: ... and spans this many spins (40 samples at the default 8 per spin span 4.875; at a higher
-#: samples_per_spin, 40 samples would span less)
 STOP_MIN_SPINS = 4.5
-#: A run gives up (out of reach, or its integrator's drift: :func:`precise_enough`) only from this many
-#: samples on, and its second check is here (the checks that follow are where they were with a first
-#: check at 64: a run stops no later than it did then). An independent review of a first check at 40
-#: found a 40-sample window's scatter read as drift (a slow stack, tau = 7.9e5 s, then retried and
-#: ran 600 s where 64 samples sufficed for a clean 20 s run), a 0.3 deg rate start's give-up report
-#: an error bar 30x too small, and, with checks growing 1.2x from 40, runs that 64 would have stopped
-#: going on 2-3x longer.
+#: From this many samples on (the first check before the early look existed) the rule judges a run
+#: whatever its sample rate, and may give up on it (out of reach, or its integrator's drift:
+#: :func:`precise_enough`). An independent review of a first version, which could give up at 40 and
+#: checked 1.2x on from there, found a 40-sample window's scatter read as drift (a stack with tau =
+#: 7.9e5 s retried and ran 600 s where 64 samples had given a clean 20 s), a 0.3 deg rate start's
+#: give-up with an error bar 30x too small, and runs going on 2-3x past where 64 had stopped them.
 GIVE_UP_MIN_SAMPLES = 64
 #: The finite-amplitude term is fitted when theta^2 changed by at least this factor over the window
 #: (with less, its regressor is collinear with t: the bias is then below what the window can resolve).
@@ -561,12 +559,14 @@ def precise_enough(rel_error: float = 1e-3, slowest_decay: float = math.inf, max
     1/tau within ``rel_error`` of 1/tau, or once that is out of reach of a run of ``max_duration`` s
     (:func:`out_of_reach`, or with ``integration`` :func:`integration_limited`: running on would not
     tighten it; judged from GIVE_UP_MIN_SAMPLES on). It judges nothing before STOP_MIN_SAMPLES
-    samples and STOP_MIN_SPINS spins. ``stop.last``: (samples, fit) of its last
+    samples, nor before GIVE_UP_MIN_SAMPLES unless they span STOP_MIN_SPINS spins. ``stop.last``:
+    (samples, fit) of its last
     fit, so the caller need not fit the same history again."""
     def stop(history) -> bool:
         n = len(history.t)
+        early = n < GIVE_UP_MIN_SAMPLES
         spins = (history.t[-1] - history.t[0]) * history.w / (2 * math.pi) if n else 0.0
-        if n < STOP_MIN_SAMPLES or 0 < spins < STOP_MIN_SPINS or not np.all(history.nutation > 0):
+        if n < STOP_MIN_SAMPLES or (early and 0 < spins < STOP_MIN_SPINS) or not np.all(history.nutation > 0):
             return False
         try:
             fit = fit_history(history, slowest_decay=slowest_decay)
@@ -575,8 +575,8 @@ def precise_enough(rel_error: float = 1e-3, slowest_decay: float = math.inf, max
         stop.last = (len(history.t), fit)
         if STOP_SIGMAS * fit.relative_error <= rel_error:
             return True
-        return n >= GIVE_UP_MIN_SAMPLES and (out_of_reach(fit, rel_error, max_duration)
-                                             or (integration and integration_limited(fit, rel_error)))
+        return not early and (out_of_reach(fit, rel_error, max_duration)
+                              or (integration and integration_limited(fit, rel_error)))
     stop.last = (0, None)
     stop.min_samples, stop.give_up_samples = STOP_MIN_SAMPLES, GIVE_UP_MIN_SAMPLES
     return stop

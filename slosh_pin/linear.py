@@ -146,8 +146,10 @@ def settle(sm: SloshModel, eq: RelativeEquilibrium, dyn: Dynamics) -> tuple[Line
     """Linearise about ``eq``; when a mode other than the nutation grows there and ``eq`` is a maximum
     or saddle of the effective potential (a slosh body whose spring is weaker than the centrifugal pull
     of its own tilt), about the equilibrium it falls into instead
-    (:func:`~slosh_pin.equilibrium.escape_saddle`: off-axis, deflected). Returns that linearisation
-    and, when the stack tips to nowhere the model holds, the error saying so (else None)."""
+    (:func:`~slosh_pin.equilibrium.escape_saddle`: off-axis, deflected), falling again from there while
+    a slosh mode still grows and V_w still curves down (ESCAPE_ROUNDS falls at most). Returns that
+    linearisation and, when the stack tips to nowhere the model holds, the error saying so (else
+    None)."""
     lin = linearize_at(sm, eq, dyn)
     escape_error = None
     for _ in range(ESCAPE_ROUNDS):
@@ -165,9 +167,9 @@ def settle(sm: SloshModel, eq: RelativeEquilibrium, dyn: Dynamics) -> tuple[Line
 
 
 #: A fall from a saddle of V_w can end on another saddle (Newton stops where the gradient vanishes:
-#: with several pendulums tipping, one may still tip along a second direction); the fall is repeated
-#: from there, at most this many times in all, while a slosh mode still grows and V_w still curves
-#: down somewhere.
+#: with several pendulums tipping, partly tipped, one may still tip along a second direction); the fall
+#: is repeated from there, at most this many times in all, while a slosh mode still grows and V_w still
+#: curves down somewhere (an independent review's 600 tip-over stacks: none needed more than two).
 ESCAPE_ROUNDS = 4
 
 

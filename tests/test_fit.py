@@ -141,3 +141,45 @@ def test_a_precision_the_run_cannot_reach_is_said(triana_slug):
     r = _cli("triana_slug", "--method", "simulate", "--precision", "1e-7", "--json", "--quiet")
     assert r.returncode == 0, r.stderr
     assert "requested 1e-05%" in json.loads(r.stdout)["warning"] and "requested" in r.stderr
+
+
+def test_the_first_look_needs_its_spins_and_cannot_give_up():
+    """The rule's first look (STOP_MIN_SAMPLES = 40 samples) judges only a window that spans
+    STOP_MIN_SPINS spins, and only says "done": giving up (here: out of reach, the finite-amplitude
+    allowance of a 1.15 deg run, 100 theta^2 = 4% of 1/tau, which theta cannot outgrow within 600 s at
+    tau = 1e4 s) waits for GIVE_UP_MIN_SAMPLES = 64, where the first check used to be."""
+    import dataclasses
+    from slosh_pin.fit import GIVE_UP_MIN_SAMPLES, STOP_MIN_SPINS, out_of_reach
+    t = np.arange(200) * 0.125  # 8 samples per spin at w = 2 pi rad/s
+    clean = 0.0003 * np.exp(t / 300.0)
+    big = 0.02 * np.exp(t / 1e4)
+
+    def history(nut, n, w):
+        return dataclasses.replace(_synthetic(t[:n], nut[:n], -3.0 * nut[:n] ** 2), w=w)
+    w = 2 * math.pi
+    assert (STOP_MIN_SAMPLES - 1) * 0.125 * w / (2 * math.pi) >= STOP_MIN_SPINS
+    assert precise_enough(1e-3)(history(clean, STOP_MIN_SAMPLES, w))  # done at the first look
+    slow = w * 0.7 * STOP_MIN_SPINS / ((STOP_MIN_SAMPLES - 1) * 0.125 * w / (2 * math.pi))
+    assert not precise_enough(1e-3)(history(clean, STOP_MIN_SAMPLES, slow))  # 40 samples span 3.15 spins
+    assert precise_enough(1e-3)(history(clean, GIVE_UP_MIN_SAMPLES, slow))  # at 64, as before
+    stop = precise_enough(1e-3, max_duration=SIM_DURATION)
+    assert not stop(history(big, GIVE_UP_MIN_SAMPLES - 1, w))
+    assert out_of_reach(stop.last[1], 1e-3, SIM_DURATION)  # it would have given up, but not yet
+    assert stop(history(big, GIVE_UP_MIN_SAMPLES, w))
+
+
+def test_checks_after_the_first_look_are_where_they_were(triana_slug):
+    """The run's checks: the first look at 40 samples, then 64 and on at CHECK_GROWTH (1.2x), the
+    schedule before the first look existed: a run stops no later than it did."""
+    from slosh_pin.simulate import CHECK_GROWTH
+    seen = []
+
+    def never(history):
+        seen.append(len(history.t))
+        return False
+    never.min_samples, never.give_up_samples = 40, 64
+    sp.simulate(triana_slug, 60, nutation_deg=0.02, duration=15.0, stop=never, stop_growth=None)
+    expected = [40, 64]
+    while int(expected[-1] * CHECK_GROWTH) + 1 <= 121:
+        expected.append(int(expected[-1] * CHECK_GROWTH) + 1)
+    assert seen == expected == [40, 64, 77, 93, 112]

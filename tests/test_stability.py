@@ -236,9 +236,9 @@ def _two_tipping_pendulums(tmp_path) -> sp.SloshModel:
 
 
 def test_a_fall_that_ends_on_a_saddle_falls_on(tmp_path):
-    """The first fall from the neutral pose tips one pendulum and stops on a saddle of V_w (the other
-    still tips: a slosh mode grows there, 0.17 1/s; this used to be refused); the fall is repeated from
-    it (linear.ESCAPE_ROUNDS) to where both have tipped, a minimum of V_w. The full simulation agrees
+    """The first fall from the neutral pose stops on a saddle of V_w, the pendulums partly tipped (a
+    slosh mode still grows there, 0.17 1/s; this used to be refused); the fall is repeated from it
+    (linear.ESCAPE_ROUNDS) to a minimum of V_w. The full simulation agrees
     twice. Started a hair off the neutral pose, its damped pendulums settle at the equilibrium's angles
     for the spin rate they end at (the tipped stack's larger spin inertia slows it, 3.14159 -> 3.14044
     rad/s at constant momentum: 25.909 and 15.593 deg against 25.971 and 15.709 at 30 rpm). Started at
