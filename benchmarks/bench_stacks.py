@@ -14,7 +14,13 @@ within 0.1%, for the shortest duration (5 s, doubling) whose log-fit of the nuta
 fit) is within 0.1% of linear; the time is that one run (the search is not counted). A second MuJoCo
 column, *told, settled*, takes the shortest such duration whose doubled run (at most 600 s) is within
 0.1% too: a short run's angle fit can cross the answer by luck (the off-axis slug's 5 s run lands at
-+0.09%, its 10 s run at +1.3%). A kind MuJoCo never settles on counts as met in that target. Ratios are medians of interleaved repeats in this run (the machine is shared).
++0.09%, its 10 s run at +1.3%). A kind MuJoCo never settles on counts as met in that target. The
+columns above ask MuJoCo for 0.1%, where slosh_pin's default gives about 1e-5: the last one asks it for
+slosh_pin's own accuracy, its two standard errors (energy fit of MuJoCo's state from the same start,
+within that bar at the duration and at twice it; RK4's bias at its largest step is 3e-4 on the off-axis
+slug, so it needs a smaller step there). That column has no target: it is only as strict as
+slosh_pin's bar, which is conservative on some kinds (the oblate one's +/- 0.055% against an actual
+4e-6), so it measures the bar as much as the speed. Ratios are medians of interleaved repeats in this run (the machine is shared).
 """
 from __future__ import annotations
 
@@ -145,6 +151,38 @@ def mujoco_self_judged(sm, rpm, m, dt: float, slowest_decay: float) -> dict:
         d = min(2 * d, SIM_DURATION)
 
 
+#: the search for MuJoCo at slosh_pin's accuracy stops at these (its runs would cost 50-500x ours)
+ACC_LONGEST_S = 160.0
+ACC_SMALLEST_DT = 0.001
+
+
+def mujoco_at_accuracy(sm, rpm, m, ref: float, bar: float, first_dt: float, slowest_decay: float) -> dict | None:
+    """MuJoCo RK4 at slosh_pin's own accuracy: the largest step (from first_dt, halving, down to
+    ACC_SMALLEST_DT) and shortest duration (5 s doubling, up to ACC_LONGEST_S) whose tau, from
+    slosh_pin's energy fit of MuJoCo's own state from NUTATION_DEG, is within ``bar`` (slosh_pin's two
+    standard errors, relative) of the linear tau ``ref`` at that duration and at twice it (settled).
+    None when no such run was found. The search is not counted; the time is that run and its fit."""
+    durations = [MJ_FIRST_S * 2**k for k in range(20) if MJ_FIRST_S * 2**k <= 2 * ACC_LONGEST_S]
+    for dt in [x for x in MJ_STEPS if first_dt >= x >= ACC_SMALLEST_DT]:
+        steady = mjcf.simulate(sm, rpm, nutation_deg=0.0, duration=dt, dt=dt, mj_model=m)
+
+        def run(duration, dt=dt, steady=steady):
+            h = _as_history(sm, rpm, mjcf.simulate(sm, rpm, nutation_deg=NUTATION_DEG, duration=duration, dt=dt,
+                                                   mj_model=m), steady)
+            return fit_history(h, slowest_decay=slowest_decay).tau_s
+        within = []
+        for d in durations:
+            try:
+                tau = run(d)
+            except sp.SloshModelError:
+                break
+            within.append(math.isfinite(tau) and abs(tau / ref - 1) <= bar)
+            if len(within) >= 2 and within[-2] and within[-1]:
+                hit = durations[len(within) - 2]
+                return {"dt_s": dt, "duration_s": hit, "bar": bar, "call": lambda hit=hit, run=run: run(hit)}
+    return None
+
+
 def mujoco_route(sm, rpm, m, ref: float, d0: float, converged: bool = False) -> dict | None:
     """Largest stable RK4 step, halved until within TOL; the shortest duration (from d0, doubling) within
     TOL. converged: the shortest whose run of twice the duration (at most SIM_DURATION) is within TOL
@@ -231,9 +269,15 @@ def _run(workdir, quick: bool) -> dict:
         # MuJoCo's runs start from the neutral pose: its energy reference holds only where that is steady spin
         judged = (None if lin.detail.equilibrium.deflected else
                   mujoco_self_judged(sm, rpm, m, mj["dt_s"] if mj else MJ_STEPS[-1], lin.detail.slowest_decay))
+        bar = max(2 * abs(sim.tau_err_s / sim.tau_s), abs(sim.tau_s / lin.tau_s - 1))
+        accurate = (None if lin.detail.equilibrium.deflected else
+                    mujoco_at_accuracy(sm, rpm, m, lin.tau_s, bar, mj["largest_stable_dt_s"] if mj else MJ_STEPS[0],
+                                       lin.detail.slowest_decay))
         calls = {"slosh_pin": lambda sm=sm, rpm=rpm: sp.time_constant(sm, rpm, "simulate")}
         if judged:
             calls["mujoco_judged"] = judged.pop("call")
+        if accurate:
+            calls["mujoco_accurate"] = accurate.pop("call")
         if mj:
             calls["mujoco"] = lambda sm=sm, rpm=rpm, m=m, mj=mj: _mj_tau(sm, rpm, m, mj["dt_s"], mj["duration_s"])
         if settled and settled != mj:
@@ -243,6 +287,7 @@ def _run(workdir, quick: bool) -> dict:
         t_sp = timing["slosh_pin"]["median"]
         t_mj = timing["mujoco"]["median"] if mj else math.nan
         t_judged = timing["mujoco_judged"]["median"] if judged else math.nan
+        t_accurate = timing["mujoco_accurate"]["median"] if accurate else math.nan
         t_settled = (math.nan if not settled else
                      timing["mujoco_settled"]["median"] if "mujoco_settled" in timing else t_mj)
         err = sim.tau_s / lin.tau_s - 1
@@ -250,6 +295,7 @@ def _run(workdir, quick: bool) -> dict:
                      "tau_err_s": sim.tau_err_s, "error": err, "integrator": hist.integrator,
                      "simulated_s": float(hist.t[-1]), "mujoco": mj, "mujoco_settled": settled,
                      "mujoco_judged": judged, "ratio_settled_mujoco_over_slosh_pin": t_settled / t_sp,
+                     "mujoco_accurate": accurate, "ratio_accurate_mujoco_over_slosh_pin": t_accurate / t_sp,
                      "timing_s": timing, "ratio_mujoco_over_slosh_pin": t_mj / t_sp,
                      "ratio_judged_mujoco_over_slosh_pin": t_judged / t_sp}
         judged_text = ("n/a (MuJoCo starts off the deflected steady spin)" if not judged else
@@ -263,12 +309,17 @@ def _run(workdir, quick: bool) -> dict:
                      (f"dt {settled['dt_s']:g}, {settled['duration_s']:g} s" if settled
                       else "never settles within 0.1% by 600 s"),
                      fmt_s(t_settled), f"{t_settled / t_sp:.1f}x",
-                     judged_text, fmt_s(t_judged), f"{t_judged / t_sp:.1f}x"])
+                     judged_text, fmt_s(t_judged), f"{t_judged / t_sp:.1f}x",
+                     ("n/a (MuJoCo starts off the deflected steady spin)" if lin.detail.equilibrium.deflected else
+                      f"+/- {100 * bar:.2g}%: dt {accurate['dt_s']:g}, {accurate['duration_s']:g} s" if accurate else
+                      f"+/- {100 * bar:.2g}%: not found (dt >= {ACC_SMALLEST_DT:g} s, <= {ACC_LONGEST_S:g} s)"),
+                     fmt_s(t_accurate), f"{t_accurate / t_sp:.1f}x"])
     ratios = {k: v["ratio_mujoco_over_slosh_pin"] for k, v in out.items()}
     within = all(abs(v["error"]) <= TOL for v in out.values())
     damped = out[list(kinds)[-1]]["ratio_mujoco_over_slosh_pin"]
     judged = {k: v["ratio_judged_mujoco_over_slosh_pin"] for k, v in out.items()}
     settled = {k: v["ratio_settled_mujoco_over_slosh_pin"] for k, v in out.items()}
+    accurate = {k: v["ratio_accurate_mujoco_over_slosh_pin"] for k, v in out.items()}
     targets = {"every simulated tau within 0.1% of linear": within,
                "no slower than MuJoCo RK4 (told the answer) on every kind": all(r >= 1 for r in ratios.values()),
                "no slower than MuJoCo RK4 (told, settled) on every kind": all(r >= 1 for r in settled.values()
@@ -284,11 +335,13 @@ def _run(workdir, quick: bool) -> dict:
         table(["stack", "rpm", "tau linear (s)", "slosh_pin simulate (s)", "slosh_pin run",
                "slosh_pin time", "MuJoCo RK4 route (told the answer)", "MuJoCo time", "MuJoCo / slosh_pin",
                "MuJoCo told, settled (2x the run within too)", "its time", "MuJoCo / slosh_pin",
-               "MuJoCo, same stop rule", "its time", "MuJoCo / slosh_pin"], rows),
+               "MuJoCo, same stop rule", "its time", "MuJoCo / slosh_pin",
+               "MuJoCo at slosh_pin's accuracy (its 2 sigma, settled)", "its time", "MuJoCo / slosh_pin"], rows),
         "one right-hand side, one-tank stack (medians): " + ", ".join(
             f"{k} {fmt_s(v)} ({v / stages['pin.aba']:.1f}x pin.aba)" for k, v in stages.items()),
         f"4 x 2 simulate sweep (three-tank ring, damping 1-100 N m s/rad, 20/60 rpm), 2 workers: "
         f"{sw['wall_s']:.1f} s, {sw['points']} points, {len(sw['errors'])} failed",
         "targets: " + "; ".join(f"{k}: {'MET' if v else 'NOT MET'}" for k, v in targets.items())])
-    return {"kinds": out, "ratios": ratios, "judged_ratios": judged, "settled_ratios": settled, "stage_cost_s": stages, "sweep_4x2": sw, "targets": targets,
+    return {"kinds": out, "ratios": ratios, "judged_ratios": judged, "settled_ratios": settled,
+            "accurate_ratios": accurate, "stage_cost_s": stages, "sweep_4x2": sw, "targets": targets,
             "text": text}
