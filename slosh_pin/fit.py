@@ -226,9 +226,9 @@ ENERGY_MIN_SAMPLES = 24
 #: the window from ENERGY_SKIP then has 27 samples, 6 blocks), if they span STOP_MIN_SPINS spins (40
 #: samples at the default 8 per spin span 4.875): fewer leave the convergence term too few samples to
 #: see a transient by. Its next look is at GIVE_UP_MIN_SAMPLES and on from there as before this first
-#: look existed (slosh_pin.simulate.CHECK_GROWTH). On 239 random stacks at the defaults, 92 stop at
-#: the first look (0.62x the simulated time): CPU 0.88x at the median (with the chord search of
-#: slosh_pin.equilibrium), all within 2 standard errors (largest 1.15).
+#: look existed (slosh_pin.simulate.CHECK_GROWTH). On 238 random stacks at the defaults, 93 stop at
+#: the first look (0.62x the simulated time): CPU 0.88-0.93x at the median in two paired runs (with the
+#: chord search of slosh_pin.equilibrium), all within 2 standard errors (largest 1.15).
 STOP_MIN_SAMPLES = 40
 STOP_MIN_SPINS = 4.5
 #: From this many samples on (the first check before the early look existed) the rule judges a run

@@ -425,7 +425,7 @@ MAX_REJECTED = 40
 #: of the whole history) costs as much as simulating 5-10 samples, and fewer looks at a fluctuating
 #: error estimate are less likely to stop on a lucky one. At most 20% more samples than needed. With
 #: the ripple fitted (slosh_pin.fit.ripple_tone) and a first check at 64, the default runs of 15 of 16
-#: stacks measured stopped there, with 1.2x or 1.05x steps alike; an oblate one at 33.5 s against
+#: stacks measured stopped there, with 1.2x or 5% steps alike; an oblate one at 33.5 s against
 #: 30.8 s with checks every 5%. (Before the ripple fit, checks every 20% ran 1.07-1.9x longer than
 #: every 5%: found by review.)
 CHECK_GROWTH = 1.2
