@@ -131,17 +131,24 @@ def _as_history(sm, rpm, mh, steady) -> History:
                    steady_momentum=float(np.linalg.norm(steady.momentum[0])))
 
 
-def mujoco_self_judged(sm, rpm, m, dt: float, slowest_decay: float) -> dict:
-    """MuJoCo RK4 at step dt judged by the same rule as slosh_pin's default: from NUTATION_DEG, the
-    shortest duration (5 s, doubling, up to 600 s) at which slosh_pin's energy fit of MuJoCo's own state
-    has two standard errors within 0.1% (the search is not counted; the time is that run and its fit)."""
+def _energy_fitted(sm, rpm, m, dt: float, slowest_decay: float):
+    """run(duration) -> (History, Fit): MuJoCo RK4 at step dt from NUTATION_DEG, as a History referred to
+    its own steady spin (one step of it from zero nutation), and slosh_pin's energy fit of it."""
     steady = mjcf.simulate(sm, rpm, nutation_deg=0.0, duration=dt, dt=dt, mj_model=m)
-    stop = precise_enough(TOL, slowest_decay)
 
     def run(duration):
         h = _as_history(sm, rpm, mjcf.simulate(sm, rpm, nutation_deg=NUTATION_DEG, duration=duration, dt=dt,
                                                mj_model=m), steady)
         return h, fit_history(h, slowest_decay=slowest_decay)
+    return run
+
+
+def mujoco_self_judged(sm, rpm, m, dt: float, slowest_decay: float) -> dict:
+    """MuJoCo RK4 at step dt judged by the same rule as slosh_pin's default: from NUTATION_DEG, the
+    shortest duration (5 s, doubling, up to 600 s) at which slosh_pin's energy fit of MuJoCo's own state
+    has two standard errors within 0.1% (the search is not counted; the time is that run and its fit)."""
+    run = _energy_fitted(sm, rpm, m, dt, slowest_decay)
+    stop = precise_enough(TOL, slowest_decay)
     d = MJ_FIRST_S
     while True:
         h, fit = run(d)
@@ -164,16 +171,11 @@ def mujoco_at_accuracy(sm, rpm, m, ref: float, bar: float, first_dt: float, slow
     None when no such run was found. The search is not counted; the time is that run and its fit."""
     durations = [MJ_FIRST_S * 2**k for k in range(20) if MJ_FIRST_S * 2**k <= 2 * ACC_LONGEST_S]
     for dt in [x for x in MJ_STEPS if first_dt >= x >= ACC_SMALLEST_DT]:
-        steady = mjcf.simulate(sm, rpm, nutation_deg=0.0, duration=dt, dt=dt, mj_model=m)
-
-        def run(duration, dt=dt, steady=steady):
-            h = _as_history(sm, rpm, mjcf.simulate(sm, rpm, nutation_deg=NUTATION_DEG, duration=duration, dt=dt,
-                                                   mj_model=m), steady)
-            return fit_history(h, slowest_decay=slowest_decay).tau_s
+        run = _energy_fitted(sm, rpm, m, dt, slowest_decay)
         within = []
         for d in durations:
             try:
-                tau = run(d)
+                tau = run(d)[1].tau_s
             except sp.SloshModelError:
                 break
             within.append(math.isfinite(tau) and abs(tau / ref - 1) <= bar)

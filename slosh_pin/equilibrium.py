@@ -195,13 +195,12 @@ def _refuse(sm: SloshModel, prob: _Problem, why: str) -> SloshModelError:
         f"and no equilibrium was found near it: {why}")
 
 
-def _polish(prob: _Problem, dyn: Dynamics, eq: RelativeEquilibrium,
-            curvature: "_Curvature") -> RelativeEquilibrium:
+def _polish(prob: _Problem, dyn: Dynamics, eq: RelativeEquilibrium) -> RelativeEquilibrium:
     """Newton steps past the tolerance while they still help: quadratic convergence takes the
     residual to rounding level in one or two, so the pose does not depend on where the tolerance cut.
     One fresh Hessian at the pose the search ended on serves every step (the pose then moves by less
     than the search's tolerance)."""
-    curvature.update(prob.hessian(eq.q))
+    curvature = _Curvature(prob.hessian(eq.q))
     for _ in range(POLISH_STEPS):
         step = curvature.newton(prob.gradient(eq.q))
         q = prob.pose(eq.q, step)
@@ -234,9 +233,6 @@ class _Curvature:
     """The eigen-decomposition of V_w's Hessian, kept between Newton steps (saddle-free: |lambda|)."""
 
     def __init__(self, h: np.ndarray):
-        self.update(h)
-
-    def update(self, h: np.ndarray) -> None:
         self.lam, self.vec = np.linalg.eigh(h)
         self.big = float(np.abs(self.lam).max()) if self.lam.size else 0.0
         self.keep = np.abs(self.lam) > 1e-10 * self.big  # drop symmetry directions (e.g. swirl with no spring)
@@ -273,12 +269,10 @@ def _descend(sm: SloshModel, prob: "_Problem", dyn: Dynamics, q: np.ndarray,
     refuse = refuse or (lambda why: _refuse(sm, prob, why))
     w = prob.w
     energy, g = prob.potential(q), prob.gradient(q)
-    curvature, refresh = None, True
+    refresh = True
     for it in range(1, MAX_ITERATIONS + 1):
-        if curvature is None:
+        if refresh:
             curvature = _Curvature(prob.hessian(q))
-        elif refresh:
-            curvature.update(prob.hessian(q))
         if not np.any(curvature.keep):
             raise refuse("the steady-spin conditions do not depend on the joint angles")
         step = curvature.newton(g, saddle_free=True)
@@ -305,7 +299,7 @@ def _descend(sm: SloshModel, prob: "_Problem", dyn: Dynamics, q: np.ndarray,
         # balanced when the accelerations vanish, or the pivot torques do (a slosh body of tiny inertia
         # turns a rounding-level torque into a large acceleration: 1e-15 N m / 1e-9 kg m^2)
         if resid <= _tolerance(axes, w=w) or _torque_balanced(g, curvature.big):
-            return _polish(prob, dyn, RelativeEquilibrium(w, q, v, axes, theta, resid, it), curvature)
+            return _polish(prob, dyn, RelativeEquilibrium(w, q, v, axes, theta, resid, it))
         if alpha < 1e-6 and np.linalg.norm(alpha * step) < 1e-14:
             break
         # keep the Hessian while a full step cut the imbalance well (chord Newton); else a fresh one

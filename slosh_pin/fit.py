@@ -560,8 +560,7 @@ def precise_enough(rel_error: float = 1e-3, slowest_decay: float = math.inf, max
     (:func:`out_of_reach`, or with ``integration`` :func:`integration_limited`: running on would not
     tighten it; judged from GIVE_UP_MIN_SAMPLES on). It judges nothing before STOP_MIN_SAMPLES
     samples, nor before GIVE_UP_MIN_SAMPLES unless they span STOP_MIN_SPINS spins. ``stop.last``:
-    (samples, fit) of its last
-    fit, so the caller need not fit the same history again."""
+    (samples, fit) of its last fit, so the caller need not fit the same history again."""
     def stop(history) -> bool:
         n = len(history.t)
         early = n < GIVE_UP_MIN_SAMPLES
@@ -572,7 +571,7 @@ def precise_enough(rel_error: float = 1e-3, slowest_decay: float = math.inf, max
             fit = fit_history(history, slowest_decay=slowest_decay)
         except SloshModelError:  # too few usable samples yet
             return False
-        stop.last = (len(history.t), fit)
+        stop.last = (n, fit)
         if STOP_SIGMAS * fit.relative_error <= rel_error:
             return True
         return not early and (out_of_reach(fit, rel_error, max_duration)
