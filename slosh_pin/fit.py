@@ -245,7 +245,9 @@ AMPLITUDE_LEVER = 1.5
 #: AMPLITUDE_LEVER), the error allows for it: AMPLITUDE_ALLOWANCE theta^2 of 1/tau (theta in rad, the
 #: window's rms). Measured |d ln(1/tau) / d theta^2| (tests/test_energy_fit.py): 0.7 /rad^2 on the Triana
 #: pendulum, 1-14 /rad^2 on the bundled models and 8 generated stacks, 64 /rad^2 on a generated oblate
-#: stack; 100 covers them all. At the default 0.02 deg that is 1.2e-5 of 1/tau; at 1 deg, 3 %.
+#: stack; 100 covers them all. At the default 0.02 deg that is 1.2e-5 of 1/tau; at 1 deg, 3 %. Where
+#: the slosh bodies swing far more than the nutation angle (far from neutral: k up to 2e6) no allowance
+#: holds: a default time constant then measures the bias with a second run (slosh_pin.amplitude).
 AMPLITUDE_ALLOWANCE = 100.0
 #: |Q| below this fraction of |E| is rounding, not nutation: the energy fit then declines (angle fit).
 ENERGY_FLOOR = 1e-11
@@ -553,19 +555,21 @@ def integration_limited(fit: Fit, rel_error: float) -> bool:
 
 
 def precise_enough(rel_error: float = 1e-3, slowest_decay: float = math.inf, max_duration: float = math.inf,
-                   integration: bool = False):
+                   integration: bool = False, not_before: float = 0.0):
     """The stopping rule of a simulate-and-fit run, for ``simulate(stop=...)``: True once the fit of the
     samples so far (:func:`fit_history`, with ``slowest_decay``) has STOP_SIGMAS standard errors of
     1/tau within ``rel_error`` of 1/tau, or once that is out of reach of a run of ``max_duration`` s
     (:func:`out_of_reach`, or with ``integration`` :func:`integration_limited`: running on would not
     tighten it; judged from GIVE_UP_MIN_SAMPLES on). It judges nothing before STOP_MIN_SAMPLES
-    samples, nor before GIVE_UP_MIN_SAMPLES unless they span STOP_MIN_SPINS spins. ``stop.last``:
+    samples, nor before GIVE_UP_MIN_SAMPLES unless they span STOP_MIN_SPINS spins, nor before
+    ``not_before`` s of simulated time. ``stop.last``:
     (samples, fit) of its last fit, so the caller need not fit the same history again."""
     def stop(history) -> bool:
         n = len(history.t)
         early = n < GIVE_UP_MIN_SAMPLES
         spins = (history.t[-1] - history.t[0]) * history.w / (2 * math.pi) if n else 0.0
-        if n < STOP_MIN_SAMPLES or (early and 0 < spins < STOP_MIN_SPINS) or not np.all(history.nutation > 0):
+        if (n < STOP_MIN_SAMPLES or (early and 0 < spins < STOP_MIN_SPINS) or history.t[-1] < not_before
+                or not np.all(history.nutation > 0)):
             return False
         try:
             fit = fit_history(history, slowest_decay=slowest_decay)

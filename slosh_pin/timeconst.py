@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .amplitude import SECOND_START, extrapolate, needs_second_run, second_precision, slosh_gain
 from .errors import SloshModelError
 from .fit import STOP_SIGMAS, fit_history, integration_limited, out_of_reach, precise_enough
 from .history import History
@@ -75,7 +76,10 @@ class TimeConstant:
     tau_err_s: its standard error (s): for "linear" the eigenvalue's rounding error bound, for
     "simulate" the fit's (:class:`slosh_pin.fit.Fit`); ripple: for "simulate", the peak-to-peak residual
     of log(nutation) about the fitted line (0 for "linear"); rtol: for "simulate", the step tolerance
-    the run used (NaN: a fixed dt, or "linear")."""
+    the run used (NaN: a fixed dt, or "linear"); amplitude: for "simulate", the
+    :class:`~slosh_pin.amplitude.Extrapolation` when the slosh bodies swing so far per nutation angle
+    that tau comes from two runs extrapolated to zero amplitude (None: one run; detail then has the
+    first run's history and the extrapolated fit)."""
     method: str
     rpm: float
     tau_s: float
@@ -85,6 +89,7 @@ class TimeConstant:
     ripple: float = 0.0
     warning: str = ""
     rtol: float = math.nan
+    amplitude: object = None
 
     def disagrees_with(self, other: "TimeConstant", k: float = 2.0) -> bool:
         """True when the two time constants differ by more than k times their combined standard error."""
@@ -163,10 +168,40 @@ def time_constant_at(spin: SteadySpin, method: str = "linear", nutation_deg: flo
     if chosen:
         # error-controlled steps (etd4 from a small start or on a stiff stack, adaptive rk8 elsewhere)
         sim_options["rtol"] = DEFAULT_RTOL
+    fit, hist, ran = _fitted_run(spin, lin, nutation, duration, target, chosen, dict(sim_options))
+    rtol = ran[-1]  # the first run's last
+    frequency = nutation_frequency(hist)
+    gain = slosh_gain(hist, fit, frequency)
+    amplitude = None
+    if needs_second_run(fit, gain):
+        # the allowance for the finite-amplitude bias is not to be trusted at this swing: measure it
+        options = dict(sim_options, rtol=rtol) if chosen else dict(sim_options)
+        second = _fitted_run(spin, lin, SECOND_START * nutation, duration, second_precision(fit, target),
+                             chosen, options, not_before=float(hist.t[-1]) if SECOND_NOT_BEFORE else 0.0)
+        ran += second[2]
+        fit, amplitude = extrapolate((fit, hist), second[:2], gain)
+    tightest = min(ran) if len(ran) > 1 else None  # the re-runs' tightest rtol
+    short = (precision_shortfall(fit, hist, target, tightest, sim_options.get("dt") is not None, amplitude)
+             if duration is None else "")
+    return TimeConstant("simulate", spin.rpm, fit.tau_s, frequency, (fit, hist), fit.tau_err_s, fit.ripple,
+                        short, math.nan if rtol is None else float(rtol), amplitude)
+
+
+#: the second run of an amplitude extrapolation runs at least as long as the first
+SECOND_NOT_BEFORE = True
+
+
+def _fitted_run(spin: SteadySpin, lin, nutation: float, duration: float | None, target: float, chosen: bool,
+                sim_options: dict, not_before: float = 0.0):
+    """(fit, history, rtols run) of one simulated time constant from ``nutation`` deg: the stop rule at
+    ``target`` (not before ``not_before`` s) unless a ``duration`` is given, and with ``chosen``
+    (the default step control) the re-runs at a tighter rtol (RTOL_TIGHTEN) while the integrator's
+    own drift is what limits the fit. sim_options: simulate's (its rtol is changed in place)."""
     retry, drift, last, ran = 0, math.inf, not chosen, []
     while True:
         ran.append(sim_options.get("rtol"))
-        stop = (precise_enough(target, lin.slowest_decay, SIM_DURATION, integration=not last)
+        stop = (precise_enough(target, lin.slowest_decay, SIM_DURATION, integration=not last,
+                               not_before=not_before)
                 if duration is None else None)
         hist = simulate_spin(spin, nutation_deg=nutation,
                              duration=SIM_DURATION if duration is None else duration, stop=stop, **sim_options)
@@ -174,7 +209,7 @@ def time_constant_at(spin: SteadySpin, method: str = "linear", nutation_deg: flo
         if done != len(hist.t):  # the run did not end on a check (the duration limit, a given duration)
             fit = fit_history(hist, slowest_decay=lin.slowest_decay)
         if last or stop is None or not integration_limited(fit, target):
-            break
+            return fit, hist, ran
         # the integrator's drift, not the window, stopped this run: tighten; when the last tightening did
         # not cut the drift, it is not the integrator's (rounding, a transient's quadrature): the last
         # try goes back to the tolerance before it, which did as well for less
@@ -182,20 +217,15 @@ def time_constant_at(spin: SteadySpin, method: str = "linear", nutation_deg: flo
         retry, drift = retry + 1, fit.integration_error
         sim_options["rtol"] *= (1.0 / RTOL_TIGHTEN) if helped else RTOL_TIGHTEN
         last = retry >= RTOL_RETRIES or not helped
-    tightest = min(ran) if len(ran) > 1 else None  # the re-runs' tightest rtol
-    short = (precision_shortfall(fit, hist, target, tightest, sim_options.get("dt") is not None)
-             if stop is not None else "")
-    rtol = sim_options.get("rtol")
-    return TimeConstant("simulate", spin.rpm, fit.tau_s, nutation_frequency(hist), (fit, hist),
-                        fit.tau_err_s, fit.ripple, short, math.nan if rtol is None else float(rtol))
 
 
 def precision_shortfall(fit, hist: History, precision: float, tightest: float | None = None,
-                        dt_given: bool = False) -> str:
+                        dt_given: bool = False, amplitude=None) -> str:
     """"" when the fit's relative standard error is within ``precision``; else what the run reached and
     why it stopped (the duration limit, or the nutation's growth), so a number never hides its trust.
     tightest: the tightest rtol the default run already tried (it does not then suggest a smaller one);
-    dt_given: the run had a fixed step (a smaller one is then what to pass, not rtol)."""
+    dt_given: the run had a fixed step (a smaller one is then what to pass, not rtol); amplitude: the
+    :class:`~slosh_pin.amplitude.Extrapolation` the fit comes from, if any."""
     rel = abs(fit.tau_err_s / fit.tau_s) if fit.tau_s and math.isfinite(fit.tau_s) else math.inf
     if STOP_SIGMAS * rel <= precision:
         return ""
@@ -203,6 +233,14 @@ def precision_shortfall(fit, hist: History, precision: float, tightest: float | 
     reached = (f"the fit reached +/- {100 * STOP_SIGMAS * rel:.3g}% of tau (two standard errors), not the "
                f"requested {100 * precision:.2g}%, in {hist.t[-1]:.4g} s of simulation (nutation changed "
                f"{change:.3g}x)")
+    if amplitude is not None:
+        a = amplitude
+        reached += (f", extrapolated to zero amplitude from a second run from {a.nutation_deg[1]:.3g} deg "
+                    f"({a.simulated_s[1]:.4g} s)")
+        if a.residual > 0.5 * fit.rate_err_per_s:
+            return (f"{reached}: the slosh bodies swing {a.slosh_gain:.3g} times the nutation angle, the "
+                    f"finite-amplitude bias is {100 * a.bias:.2g}% of 1/tau at {a.nutation_deg[0]:.3g} deg and its "
+                    "next order is most of the error: start from a smaller nutation for a tighter answer")
     if integration_limited(fit, precision):
         drift = (f"{reached}: the energy balance drifts by "
                  f"{100 * fit.integration_error / abs(fit.rate_per_s):.3g}% of 1/tau")

@@ -104,6 +104,12 @@ def run(args) -> int:
             print(f"  simulated {hist.t[-1]:.4g} s ({hist.integrator}) from {hist.nutation_deg[0]:.3g} deg, "
                   f"fitted over [{fit.t_start:.4g}, {fit.t_end:.4g}] s; log({measure}) ripple "
                   f"{fit.ripple:.2g} peak to peak")
+            if r.amplitude is not None:
+                a = r.amplitude
+                print(f"  the slosh bodies swing {a.slosh_gain:.3g} times the nutation angle: tau extrapolated to "
+                      f"zero amplitude from runs from {a.nutation_deg[0]:.3g} and {a.nutation_deg[1]:.3g} deg "
+                      f"(tau {a.tau_s[0]:.6g} and {a.tau_s[1]:.6g} s; bias at the first {100 * a.bias:+.2g}% "
+                      "of 1/tau)")
     if deflection:
         print("  about the deflected relative equilibrium the spin pulls the slosh bodies to: "
               + ", ".join(f"{n} turned {d:.4g} deg" for n, d in deflection.items())
@@ -119,6 +125,19 @@ def print_sensitivities(sens) -> None:
     for name, value in sens.values.items():
         how = "" if sens.methods[name] == EXACT else " (central difference)"
         print(f"    {name:32s} {value: .6g} {units[name.split('.')[-1]]}{how}")
+
+
+def _extrapolation(r) -> dict:
+    """{"amplitude_extrapolation": ...} of a simulated time constant taken from two runs
+    (:mod:`slosh_pin.amplitude`), else {}."""
+    a = getattr(r, "amplitude", None)
+    if a is None:
+        return {}
+    return {"amplitude_extrapolation": {
+        "slosh_gain": _json_number(a.slosh_gain), "nutation_deg": [_json_number(x) for x in a.nutation_deg],
+        "tau_s": [_json_number(x) for x in a.tau_s], "tau_err_s": [_json_number(x) for x in a.tau_err_s],
+        "simulated_s": [_json_number(x) for x in a.simulated_s],
+        "coefficient_per_rad2": _json_number(a.coefficient), "bias": _json_number(a.bias)}}
 
 
 def as_json(args, sm, res, deflection: dict, warning: str = "") -> dict:
@@ -142,8 +161,9 @@ def as_json(args, sm, res, deflection: dict, warning: str = "") -> dict:
               for j in sm.slosh}
     return {"model": sm.name, "source": sm.source, "rpm": args.rpm, "options": options,
             "slosh_joints": joints,
-            "results": [{"method": r.method, "tau_s": _json_number(r.tau_s),
-                         "tau_err_s": _json_number(r.tau_err_s),
-                         "frequency_rad_s": _json_number(r.frequency_rad_s)} for r in res],
+            "results": [dict({"method": r.method, "tau_s": _json_number(r.tau_s),
+                              "tau_err_s": _json_number(r.tau_err_s),
+                              "frequency_rad_s": _json_number(r.frequency_rad_s)}, **_extrapolation(r))
+                        for r in res],
             "warning": warning,
             "deflection_deg": deflection}
