@@ -296,7 +296,7 @@ def slow_transient_gain(slowest_decay: float, rate: float, lag: float) -> float:
 
 
 def transient_error(t0: float, y0: float, t_start: float, t_end: float, rate: float,
-                    intercept: float, slowest_decay: float) -> float:
+                    intercept: float, slowest_decay: float, times: np.ndarray | None = None) -> float:
     """Bound (1/s) on the slope error a start-up transient still decaying in the window leaves.
 
     The transient's share of Q at the first sample (t0 s, y0 = log sqrt|Q(t0)|), eps0 =
@@ -310,13 +310,27 @@ def transient_error(t0: float, y0: float, t_start: float, t_end: float, rate: fl
     t_start)). (An independent review found the earlier inf for g < 0 on decaying stacks whose
     estimate was right to 1e-5: runs went to the 10x decay limit and said "+/- inf".) The convergence
     term alone misses a slow transient: within a window much shorter than 1 / |g| its share barely
-    changes, and the line stays straight."""
+    changes, and the line stays straight.
+
+    With the window's sample ``times``, the bound is also taken no larger than TRANSIENT_SAFETY
+    sum_i |w_i| eps0 / 2 exp(-g (t_i - t0)), w_i = (t_i - mean t) / sum (t - mean t)^2 the
+    least-squares slope's weights: what a share of that envelope moves the fitted slope by at most,
+    whatever its phase (a transient in Q oscillates at the difference of its mode's and the
+    nutation's frequency). Where the transient dies early in the window (g (t_end - t_start) >> 1)
+    that is 3 eps / (g T^2) against the eps / T above, which is then the looser of the two by
+    g T / 3: 3.7x on the benchmark's oblate stack, whose run stopped on this term alone."""
     if not math.isfinite(slowest_decay):
         return 0.0
     g = 2.0 * (slowest_decay + rate)
     eps0 = abs(math.expm1(2.0 * (y0 - (intercept + rate * t0))))
     eps = eps0 * math.exp(-g * ((t_start if g > 0 else t_end) - t0))
-    return TRANSIENT_SAFETY * eps * min(0.5 * abs(g), 1.0 / max(t_end - t_start, 1e-300))
+    bound = eps * min(0.5 * abs(g), 1.0 / max(t_end - t_start, 1e-300))
+    if times is not None and len(times) > 2:
+        dt = times - times.mean()
+        weights = np.abs(dt) / float(dt @ dt)
+        envelope = 0.5 * eps0 * np.exp(-g * (times - t0))
+        bound = min(bound, float(weights @ envelope))
+    return TRANSIENT_SAFETY * bound
 
 
 def integration_error(t: np.ndarray, q_dev: np.ndarray, power: np.ndarray, tone: float = math.nan,
@@ -473,7 +487,7 @@ def fit_energy(t: np.ndarray, q_dev: np.ndarray, nutation: np.ndarray, t_start: 
     if tone:
         y0 -= tone[1] * math.cos(tone[0] * float(t[0])) + tone[2] * math.sin(tone[0] * float(t[0]))
     parts = [err_block, conv, transient_error(float(t[0]), y0, float(t_start), float(t_end), rate, intercept,
-                                              slowest_decay)]
+                                              slowest_decay, ts)]
     integration = integration_noise = 0.0
     if power is not None:
         integration, integration_noise = integration_error(ts, qs, np.asarray(power, float)[sel],

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .amplitude import SECOND_START, extrapolate, needs_second_run, second_precision, slosh_gain
+from .amplitude import SECOND_START, extrapolate, mean_square, needs_second_run, second_precision, slosh_gain
 from .errors import SloshModelError
 from .fit import STOP_SIGMAS, fit_history, integration_limited, out_of_reach, precise_enough
 from .history import History
@@ -172,39 +172,61 @@ def time_constant_at(spin: SteadySpin, method: str = "linear", nutation_deg: flo
     rtol = ran[-1]  # the first run's last
     frequency = nutation_frequency(hist)
     gain = slosh_gain(hist, fit, frequency)
-    amplitude = None
+    amplitude, unmeasured = None, ""
     if needs_second_run(fit, gain):
-        # the allowance for the finite-amplitude bias is not to be trusted at this swing: measure it
+        # the allowance for the finite-amplitude bias is not to be trusted at this swing: measure it,
+        # over a window no shorter than the first (a second run left to stop on its own rule stopped at
+        # 6.3 s where the first took 41 s, on a slow beat neither window could see: docs/performance.md)
+        # and no longer than SECOND_LONGEST times it; a growing stack's second run can outgrow the first's
+        # amplitude (an independent review: 443 s against 19 s, the lever inverted, 5 sigma off): it
+        # serves only while its amplitude stays well below the first's (LEVER_MAX)
+        first_s = float(hist.t[-1])
         options = dict(sim_options, rtol=rtol) if chosen else dict(sim_options)
-        second = _fitted_run(spin, lin, SECOND_START * nutation, duration, second_precision(fit, target),
-                             chosen, options, not_before=float(hist.t[-1]) if SECOND_NOT_BEFORE else 0.0)
-        ran += second[2]
-        fit, amplitude = extrapolate((fit, hist), second[:2], gain)
-    tightest = min(ran) if len(ran) > 1 else None  # the re-runs' tightest rtol
+        second = _fitted_run(spin, lin, SECOND_START * nutation,
+                             duration, second_precision(fit, target), chosen, options, not_before=first_s,
+                             longest=min(SIM_DURATION, SECOND_LONGEST * first_s))
+        fit2, hist2, ran2 = second
+        ran += ran2
+        if mean_square(hist2, fit2) <= LEVER_MAX * mean_square(hist, fit):
+            fit, amplitude = extrapolate((fit, hist), (fit2, hist2), gain)
+        else:
+            unmeasured = (f"the slosh bodies swing {gain:.3g} times the nutation angle, and the second run "
+                          f"meant to measure the finite-amplitude bias (from {SECOND_START * nutation:.3g} deg) "
+                          f"grew to {math.degrees(math.sqrt(mean_square(hist2, fit2))):.3g} deg, too near the "
+                          "first's: this tau's error bar allows for that bias only as near neutral, where "
+                          "the swing is smaller")
+    # the re-runs' tightest rtol (each re-run changes it; a second run starts at the first's last)
+    rtols = [r for r in ran if r is not None]  # (None: a fixed step)
+    tightest = min(rtols) if len(set(rtols)) > 1 else None
     short = (precision_shortfall(fit, hist, target, tightest, sim_options.get("dt") is not None, amplitude)
              if duration is None else "")
+    short = "; ".join(filter(None, (short, unmeasured)))
     return TimeConstant("simulate", spin.rpm, fit.tau_s, frequency, (fit, hist), fit.tau_err_s, fit.ripple,
                         short, math.nan if rtol is None else float(rtol), amplitude)
 
 
-#: the second run of an amplitude extrapolation runs at least as long as the first
-SECOND_NOT_BEFORE = True
+#: The second run of an amplitude extrapolation (slosh_pin.amplitude) stops by this many times the
+#: first's length at the latest ...
+SECOND_LONGEST = 8.0
+#: ... and serves only while its window's mean theta^2 is at most this fraction of the first's (a
+#: quarter on a stack that neither grows nor decays much in the window); else the first run stands.
+LEVER_MAX = 0.5
 
 
 def _fitted_run(spin: SteadySpin, lin, nutation: float, duration: float | None, target: float, chosen: bool,
-                sim_options: dict, not_before: float = 0.0):
+                sim_options: dict, not_before: float = 0.0, longest: float = SIM_DURATION):
     """(fit, history, rtols run) of one simulated time constant from ``nutation`` deg: the stop rule at
-    ``target`` (not before ``not_before`` s) unless a ``duration`` is given, and with ``chosen``
+    ``target`` (not before ``not_before`` s, within ``longest`` s) unless a ``duration`` is given, and
+    with ``chosen``
     (the default step control) the re-runs at a tighter rtol (RTOL_TIGHTEN) while the integrator's
     own drift is what limits the fit. sim_options: simulate's (its rtol is changed in place)."""
     retry, drift, last, ran = 0, math.inf, not chosen, []
     while True:
         ran.append(sim_options.get("rtol"))
-        stop = (precise_enough(target, lin.slowest_decay, SIM_DURATION, integration=not last,
-                               not_before=not_before)
+        stop = (precise_enough(target, lin.slowest_decay, longest, integration=not last, not_before=not_before)
                 if duration is None else None)
-        hist = simulate_spin(spin, nutation_deg=nutation,
-                             duration=SIM_DURATION if duration is None else duration, stop=stop, **sim_options)
+        hist = simulate_spin(spin, nutation_deg=nutation, duration=longest if duration is None else duration,
+                             stop=stop, **sim_options)
         done, fit = stop.last if stop is not None else (0, None)
         if done != len(hist.t):  # the run did not end on a check (the duration limit, a given duration)
             fit = fit_history(hist, slowest_decay=lin.slowest_decay)
@@ -237,7 +259,7 @@ def precision_shortfall(fit, hist: History, precision: float, tightest: float | 
         a = amplitude
         reached += (f", extrapolated to zero amplitude from a second run from {a.nutation_deg[1]:.3g} deg "
                     f"({a.simulated_s[1]:.4g} s)")
-        if a.residual > 0.5 * fit.rate_err_per_s:
+        if a.residual > 0.5 * fit.rate_err_per_s or abs(a.bias) > 0.1:
             return (f"{reached}: the slosh bodies swing {a.slosh_gain:.3g} times the nutation angle, the "
                     f"finite-amplitude bias is {100 * a.bias:.2g}% of 1/tau at {a.nutation_deg[0]:.3g} deg and its "
                     "next order is most of the error: start from a smaller nutation for a tighter answer")

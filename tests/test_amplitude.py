@@ -70,6 +70,39 @@ def test_a_far_swinging_slosh_body_is_extrapolated_to_the_linear_tau(tipped):
     assert a.simulated_s[1] >= a.simulated_s[0]  # the second window is no shorter than the first
 
 
+def test_a_fixed_step_run_is_extrapolated_too(tipped):
+    """dt given (no step control, no rtol): the same two runs, and the same answer within its bar (an
+    independent review found this path raised a TypeError)."""
+    sm, lin, _ = tipped
+    sim = sp.time_constant(sm, RPM, "simulate", dt=0.005, duration=20.0)
+    assert sim.amplitude is not None and math.isnan(sim.rtol)
+    assert abs(sim.tau_s - lin.tau_s) <= 2 * sim.tau_err_s
+
+
+def _growing_urdf(tmp_path) -> str:
+    """A review's t817: two pendulums tipped at 30 rpm, growing with tau = 327 s, whose second run, left
+    to run on, grew past the first's amplitude (the lever inverted, 5 sigma off)."""
+    tanks = [Pendulum("p0_j", "bob0", (0.02, 0.0, 0.427234168356), (0.0, 0.0, 0.178583816734), 70.6691232195,
+                      (0.21807621222,) * 3, (21.6392355944, 17.3599490727, 0.0), (0.0551833184932,) * 3),
+             Pendulum("p1_j", "bob1", (0.0, 0.0, 0.894285195342), (0.0, 0.0, -0.153375204421), 0.105388538379,
+                      (0.000761372939283,) * 3, (0.0252208184149, 0.0299665188414, 0.0), (5.12654577269e-05,) * 3)]
+    core = core_for_totals("core", 1500.0, (0.0, 0.0, 0.6), ((800.0, 0, 0), (0, 800.0, 0), (0, 0, 600.0)), tanks)
+    path = tmp_path / "growing.urdf"
+    path.write_text(write_urdf("growing", core, tanks))
+    return str(path)
+
+
+def test_a_growing_stacks_second_run_stays_below_the_first_amplitude(tmp_path):
+    from slosh_pin.timeconst import LEVER_MAX, SECOND_LONGEST
+    sm = sp.load(_growing_urdf(tmp_path))
+    lin, sim = sp.time_constant(sm, 30.0), sp.time_constant(sm, 30.0, "simulate")
+    a = sim.amplitude
+    assert lin.tau_s > 0 and a is not None and a.slosh_gain > GAIN_LIMIT
+    assert a.simulated_s[0] <= a.simulated_s[1] <= SECOND_LONGEST * a.simulated_s[0] + 1e-9
+    assert a.nutation_deg[1] ** 2 <= LEVER_MAX * a.nutation_deg[0] ** 2
+    assert abs(sim.tau_s - lin.tau_s) <= 2 * sim.tau_err_s
+
+
 def test_the_measured_theta_squared_law_matches_independent_long_runs(tipped):
     """k from the default pair of runs against k from two fixed 60 s runs from 0.04 and 0.005 deg (a
     different pair of amplitudes and windows): the theta^2 law, not a fit artefact."""

@@ -390,3 +390,30 @@ def test_the_json_reports_the_tolerance_the_answer_used(tmp_path):
     api = sp.time_constant(sm, rpm, "simulate")
     assert out["options"]["rtol"] == api.rtol < DEFAULT_RTOL
     assert out["results"][0]["tau_s"] == pytest.approx(api.tau_s, rel=1e-12)
+
+
+def test_the_transient_bound_covers_any_phase_and_is_tight_when_it_dies_early():
+    """fit.transient_error with the window's sample times is never looser than without them, and where it
+    is tighter it is the transient's envelope: a start-up transient of share eps0 e^(-g (t - t0))
+    cos(W t + phi) in Q (log sqrt|Q| bent by half of it) leaves a least-squares slope within the bound
+    without its safety factor, whatever W and phi. Where the share dies early in the window (g T = 5.6
+    and 11, the latter the benchmark's oblate stack) that is 2-4x below the eps / T without the times;
+    where it outlasts the window (g T = 0.45) the bound is as before (the window-half convergence term
+    sees a slow oscillation there: test above)."""
+    from slosh_pin.fit import TRANSIENT_SAFETY, transient_error
+    eps0 = 1.4e-3
+    y0 = 0.5 * math.log1p(eps0)
+    for g, t_end in ((0.5, 33.5), (0.25, 33.5), (0.02, 33.5), (-0.05, 60.0)):
+        t_start = t_end / 3
+        ts = np.linspace(t_start, t_end, 90)
+        bound = transient_error(0.0, y0, t_start, t_end, 0.0, 0.0, g / 2, ts) / TRANSIENT_SAFETY
+        before = transient_error(0.0, y0, t_start, t_end, 0.0, 0.0, g / 2) / TRANSIENT_SAFETY
+        assert bound <= before
+        if g * (t_end - t_start) > 5:
+            assert bound < before / 2
+        if bound == before:
+            assert 0 < g * (t_end - t_start) < 1
+            continue
+        worst = max(abs(np.polyfit(ts, 0.5 * eps0 * np.exp(-g * ts) * np.cos(w * ts + phi), 1)[0])
+                    for w in (0.0, 0.05, 0.2, 1.0, 3.0) for phi in np.linspace(0, np.pi, 7))
+        assert 0.3 * bound < worst <= bound * (1 + 1e-9)

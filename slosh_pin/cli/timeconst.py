@@ -137,7 +137,8 @@ def _extrapolation(r) -> dict:
         "slosh_gain": _json_number(a.slosh_gain), "nutation_deg": [_json_number(x) for x in a.nutation_deg],
         "tau_s": [_json_number(x) for x in a.tau_s], "tau_err_s": [_json_number(x) for x in a.tau_err_s],
         "simulated_s": [_json_number(x) for x in a.simulated_s],
-        "coefficient_per_rad2": _json_number(a.coefficient), "bias": _json_number(a.bias)}}
+        "coefficient_per_rad2": _json_number(a.coefficient), "bias": _json_number(a.bias),
+        "next_order_per_s": _json_number(a.residual)}}
 
 
 def as_json(args, sm, res, deflection: dict, warning: str = "") -> dict:
