@@ -314,11 +314,15 @@ def transient_error(t0: float, y0: float, t_start: float, t_end: float, rate: fl
 
     With the window's sample ``times``, the bound is also taken no larger than TRANSIENT_SAFETY
     sum_i |w_i| eps0 / 2 exp(-g (t_i - t0)), w_i = (t_i - mean t) / sum (t - mean t)^2 the
-    least-squares slope's weights: what a share of that envelope moves the fitted slope by at most,
-    whatever its phase (a transient in Q oscillates at the difference of its mode's and the
-    nutation's frequency). Where the transient dies early in the window (g (t_end - t_start) >> 1)
-    that is 3 eps / (g T^2) against the eps / T above, which is then the looser of the two by
-    g T / 3: 3.7x on the benchmark's oblate stack, whose run stopped on this term alone."""
+    least-squares slope's weights: the most a share inside that envelope (eps0 at t0, decaying at g)
+    can move the fitted slope, whatever its phase inside it. Where the transient dies early in the
+    window (g (t_end - t_start) >> 1) that is 3 eps / (g T^2) against the eps / T above, which is then
+    the looser of the two by g T / 3: 3.7x on the benchmark's oblate stack, whose run stopped on this
+    term alone. Both forms share two assumptions an independent review pointed out: eps0 is the
+    share's value at t0, not its amplitude (a share crossing zero there reads small), and a cross term
+    of the nutation with a slosh mode decays at g / 2, not g; on its 257 transient-prone stacks (2/3
+    started on the transverse rate, which rings the slosh modes) the window-half and block terms still
+    covered both: no run beyond 3 sigma, before or after."""
     if not math.isfinite(slowest_decay):
         return 0.0
     g = 2.0 * (slowest_decay + rate)

@@ -278,6 +278,13 @@ def precision_shortfall(fit, hist: History, precision: float, tightest: float | 
                 f"allowance for the finite-amplitude bias (AMPLITUDE_ALLOWANCE theta^2 of 1/tau) alone "
                 f"exceeds it, and this tau is too slow to fit that bias within {SIM_DURATION:g} s: start "
                 f"from a smaller nutation (the default {NUTATION_DEG:g} deg) for a tighter answer")
+    if amplitude is not None:
+        # a longer run is not the cure here: the second run is capped (SECOND_LONGEST), and on a growing
+        # stack a longer one climbs towards the first's amplitude and weakens the extrapolation's lever
+        return (f"{reached}: the error is mostly the two runs' own (the slosh bodies swing "
+                f"{amplitude.slosh_gain:.3g} times the nutation angle, so tau is extrapolated to zero amplitude "
+                "from two runs, the second no more than SECOND_LONGEST times the first): compare with "
+                "method='linear' (--method both) before relying on it")
     return f"{reached}: pass a longer duration for a tighter answer"
 
 

@@ -395,8 +395,8 @@ def test_the_json_reports_the_tolerance_the_answer_used(tmp_path):
 def test_the_transient_bound_covers_any_phase_and_is_tight_when_it_dies_early():
     """fit.transient_error with the window's sample times is never looser than without them, and where it
     is tighter it is the transient's envelope: a start-up transient of share eps0 e^(-g (t - t0))
-    cos(W t + phi) in Q (log sqrt|Q| bent by half of it) leaves a least-squares slope within the bound
-    without its safety factor, whatever W and phi. Where the share dies early in the window (g T = 5.6
+    cos(W t + phi) in Q (log sqrt|Q| bent by half of it; eps0 its envelope at t0, decaying at g)
+    leaves a least-squares slope within the bound without its safety factor, whatever W and phi. Where the share dies early in the window (g T = 5.6
     and 11, the latter the benchmark's oblate stack) that is 2-4x below the eps / T without the times;
     where it outlasts the window (g T = 0.45) the bound is as before (the window-half convergence term
     sees a slow oscillation there: test above)."""
