@@ -36,6 +36,7 @@ below.
 from __future__ import annotations
 
 import contextlib
+import functools
 import math
 
 import numpy as np
@@ -72,6 +73,17 @@ def _one_blas_thread(n: int):
     return _BLAS[0].limit(limits=1, user_api="blas")
 
 
+@functools.lru_cache(maxsize=None)
+def _taylor(kmax: int) -> tuple[list[float], np.ndarray]:
+    """(1/j! for j = 0 .. kmax + TAYLOR_TERMS, the Paterson-Stockmeyer blocks' coefficients
+    1/(kmax + i + r)! as rows i / TAYLOR_BLOCK, columns r; 0 past TAYLOR_TERMS) of phi_functions."""
+    inv = [1.0 / math.factorial(j) for j in range(kmax + TAYLOR_TERMS + 1)]
+    coef = np.array([[inv[kmax + i + r] if i + r <= TAYLOR_TERMS else 0.0 for r in range(TAYLOR_BLOCK)]
+                     for i in range(0, TAYLOR_TERMS + 1, TAYLOR_BLOCK)])
+    coef.flags.writeable = False
+    return inv, coef
+
+
 def phi_functions(z: np.ndarray, kmax: int) -> list[np.ndarray]:
     """[phi_0(Z), ..., phi_kmax(Z)] for a square matrix Z: phi_0 = exp, phi_{k+1}(Z) = Z^-1 (phi_k - 1/k!).
 
@@ -85,14 +97,16 @@ def phi_functions(z: np.ndarray, kmax: int) -> list[np.ndarray]:
     s = max(0, int(math.ceil(math.log2(norm / SCALED_NORM)))) if norm > SCALED_NORM else 0
     b = z / 2.0 ** s
     ident = np.eye(n)
-    inv = [1.0 / math.factorial(j) for j in range(kmax + TAYLOR_TERMS + 1)]
+    inv, coef = _taylor(kmax)
     with _one_blas_thread(n):
         powers = [ident, b]
         for _ in range(TAYLOR_BLOCK - 1):
             powers.append(powers[-1] @ b)
-        c = inv[kmax:]
-        blocks = [sum(c[i + r] * powers[r] for r in range(TAYLOR_BLOCK) if i + r <= TAYLOR_TERMS)
-                  for i in range(0, TAYLOR_TERMS + 1, TAYLOR_BLOCK)]
+        # the blocks sum_r c_(i+r) B^r of all i at once, term by term (the same sums in the same order
+        # as one block at a time: bit-equal)
+        blocks = coef[:, 0, None, None] * powers[0]
+        for r in range(1, TAYLOR_BLOCK):
+            blocks += coef[:, r, None, None] * powers[r]
         acc = blocks[-1]
         for block in reversed(blocks[:-1]):
             acc = acc @ powers[TAYLOR_BLOCK] + block
@@ -169,6 +183,10 @@ class ETD4:
         self._last = None  # (q, h, z0, N0, Na + Nb, Nc) of the last step, for dense output
         self._dense: dict[float, np.ndarray] = {}  # d -> the dense output's march matrix M(d)
         self._march = None
+        self._drift: dict[float, np.ndarray] = {}  # h -> the steady-spin drift (h xi, 0) of state()
+        # z = (v - v_eq, u_j, u_b) -> the tangent (u_b, u_j) of pin.integrate, as one gather
+        n = 2 * self.nv
+        self._tangent = np.r_[n - 6:n, self.nv:n - 6]
 
     def _multiple(self, tau: float) -> int:
         """m when tau is m >= 1 times ``grid`` to rounding, else 0."""
@@ -236,7 +254,9 @@ class ETD4:
 
     def remainder(self, z: np.ndarray) -> np.ndarray:
         """N(z) = F(z) - L z."""
-        return self.rhs(z) - self.lin @ z
+        out = self.rhs(z)
+        out -= self.lin @ z
+        return out
 
     def deviation(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """z of the state (q, v) (u_b = 0: the chart is reset at every step)."""
@@ -249,13 +269,12 @@ class ETD4:
     def state(self, q: np.ndarray, z: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
         """(q, v) of z at the end of a step of h s that started at base pose q[:7]."""
         nv = self.nv
-        ref = q.copy()
-        ref[7:] = self.q_eq[7:]
-        drift = np.zeros(nv)
-        drift[:6] = h * self.xi
-        ref = pin.integrate(self.model, ref, drift)
-        tangent = np.concatenate((z[2 * nv - 6:], z[nv:2 * nv - 6]))
-        return pin.integrate(self.model, ref, tangent), self.v_eq + z[:nv]
+        drift = self._drift.get(h)
+        if drift is None:
+            drift = self._drift[h] = np.zeros(nv)
+            drift[:6] = h * self.xi
+        ref = pin.integrate(self.model, np.concatenate((q[:7], self.q_eq[7:])), drift)
+        return pin.integrate(self.model, ref, z[self._tangent]), self.v_eq + z[:nv]
 
     def step(self, q: np.ndarray, v: np.ndarray, h: float, norm=None) -> tuple[np.ndarray, np.ndarray, float]:
         """One ETDRK4 step of h s from (q, v): (q, v, norm(err, z0, z1)); without norm the ratio is

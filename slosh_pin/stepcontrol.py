@@ -42,8 +42,11 @@ class Tolerance:
         return self.size(err) / (self.rtol * deviation + self.floor)
 
     def of_deviations(self, err: np.ndarray, z0: np.ndarray, z1: np.ndarray) -> float:
-        """The ratio against the larger deviation of a step's two ends (the exponential scheme's norm)."""
-        return self.ratio(err, max(self.size(z0), self.size(z1)))
+        """The ratio against the larger deviation of a step's two ends (the exponential scheme's norm):
+        :meth:`ratio` of :meth:`size` written out (the step's hot path; the same arithmetic)."""
+        nv, ww = self.nv, self.w * self.w
+        e, a, b = (math.sqrt(float(x[:nv] @ x[:nv]) + ww * float(x[nv:] @ x[nv:])) for x in (err, z0, z1))
+        return e / (self.rtol * max(a, b) + self.floor)
 
 
 class StepLadder:
