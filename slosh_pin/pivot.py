@@ -23,7 +23,8 @@ from .so3 import VECTORISE_FROM, jr_inv_apply, jr_inv_apply3, joint_rotation, qu
 from .springs import SPRING_LAWS, SpringLaw
 from .urdf import SloshModel
 
-__all__ = ["Pivots", "pivots_of", "VECTORISE_FROM", "rotation_vectors", "spring_energy", "pivot_torque",
+__all__ = ["Pivots", "pivots_of", "VECTORISE_FROM", "rotation_vectors", "spring_energy", "rotations_and_energy",
+           "pivot_torque",
            "pivot_torque_reference", "pivot_jacobians", "joint_torque3"]
 
 
@@ -104,6 +105,19 @@ def spring_energy(pv: Pivots, q: np.ndarray, theta: np.ndarray | None = None) ->
     return 0.5 * float(np.sum(pv.stiffness * x * x))
 
 
+def rotations_and_energy(pv: Pivots, q: np.ndarray) -> tuple[np.ndarray | list, float]:
+    """(:func:`rotation_vectors`, :func:`spring_energy`) at q in one pass, bit-equal to the two calls
+    (the recorder's per-sample work). On the plain-float path q is read once and the rotation vectors
+    stay a list of (x, y, z) tuples (rad), which numpy takes as the (n, 3) rows they are."""
+    if pv.fast and 0 < pv.n < VECTORISE_FROM:
+        qs = q.tolist()
+        theta = [quaternion_log3(*qs[iq:iq + 4]) for iq, _, _, _ in pv.scalars]
+        return theta, 0.5 * sum(kx * a * a + ky * b * b + kz * c * c
+                                for (_, _, (kx, ky, kz), _), (a, b, c) in zip(pv.scalars, theta))
+    theta = rotation_vectors(pv, q)
+    return theta, spring_energy(pv, q, theta)
+
+
 def pivot_torque(pv: Pivots, q: np.ndarray, v: np.ndarray, nv: int, out: np.ndarray | None = None) -> np.ndarray:
     """Generalised force vector (nv,) of all pivot springs and dampers; zero on the free-flyer.
 
@@ -118,9 +132,10 @@ def pivot_torque(pv: Pivots, q: np.ndarray, v: np.ndarray, nv: int, out: np.ndar
             s0, s1, s2 = law.torque_quat(*qs[iq:iq + 4], *k)
             tau[iv:iv + 3] = s0 - c[0] * vs[iv], s1 - c[1] * vs[iv + 1], s2 - c[2] * vs[iv + 2]
         return tau
-    if pv.n < VECTORISE_FROM:
+    n = len(pv.scalars)
+    if n < VECTORISE_FROM:
         qs, vs = q.tolist(), v.tolist()
-        if pv.packed and nv == 6 + 3 * pv.n:
+        if pv.packed and nv == 6 + 3 * n:
             rows = []
             for iq, iv, k, c in pv.scalars:
                 if k == UNSPRUNG:  # a slug: the damper alone (its rotation needs no logarithm)

@@ -11,7 +11,7 @@ from .errors import SloshModelError, finite_numbers
 from .history import History
 from .expint import ETD4, deviation_matrix
 from .integrate import RKMK, AdaptiveRKMK, LieChart, tableau
-from .pivot import rotation_vectors
+from .pivot import rotations_and_energy
 from .progress import Progress
 from .spin import nutation_angle_world
 from .steady import SteadySpin
@@ -525,25 +525,25 @@ class _Recorder:
         self.c = pv.damping.ravel()
         self.h, self.p = np.empty((n_rec, 3)), np.empty((n_rec, 3))
         self.th, self.om = np.empty((n_rec, pv.n, 3)), np.empty((n_rec, pv.n, 3))
+        self.om_rows = self.om.reshape(n_rec, 3 * pv.n)  # a view: a sample's rates go in unreshaped
         self.q, self.v = np.empty((n_rec, model.nq)), np.empty((n_rec, model.nv))
         self.count = 0
 
     def record(self, t: float, q: np.ndarray, v: np.ndarray) -> tuple[float, np.ndarray]:
         """Record the sample (t, q, v); returns its (energy, angular momentum) for the health check."""
-        i, dyn = self.count, self.dyn
-        theta = rotation_vectors(self.pv, q)
-        p, hw, self.e[i] = dyn.momentum_and_energy(q, v, theta)
-        self.t[i] = t
-        self.nut[i] = nutation_angle_world(q[3:7].tolist(), self.axis, hw.tolist())
+        i, axis = self.count, self.axis
+        theta, spring = rotations_and_energy(self.pv, q)
+        p, hw, energy = self.dyn.momentum_and_energy(q, v, spring=spring)
         w0, w1, w2 = v[3:6].tolist()
-        self.spin[i] = w0 * self.axis[0] + w1 * self.axis[1] + w2 * self.axis[2]
+        self.t[i], self.e[i], self.spin[i] = t, energy, w0 * axis[0] + w1 * axis[1] + w2 * axis[2]
+        self.nut[i] = nutation_angle_world(q[3:7].tolist(), axis, hw.tolist())
         self.h[i], self.p[i], self.th[i] = hw, p, theta
         om = v[6:] if self.packed else v[self.iv]  # the joints' rates (a view when they follow the base)
-        self.om[i] = om.reshape(-1, 3)
+        self.om_rows[i] = om
         self.power[i] = float(om @ (self.c * om))
         self.q[i], self.v[i] = q, v
         self.count += 1
-        return self.e[i], self.h[i]
+        return energy, hw
 
     def history(self, h: float) -> History:
         """The run's History (copies: the unused tail is freed); h: its (largest) step, s."""
