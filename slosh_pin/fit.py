@@ -44,6 +44,7 @@ from the history, :func:`settled_time`), and never before FIT_SKIP of the run.
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -168,12 +169,12 @@ def block_error(t: np.ndarray, s: np.ndarray, y: np.ndarray, amplitude: bool,
     count = np.bincount(idx, minlength=nb)
     if np.any(count == 0):
         return math.inf, nb
-    tb, sb, yb = (np.bincount(idx, a, nb) / count for a in (t, s, y))
+    tb, yb = (np.bincount(idx, a, nb) / count for a in (t, y))
     if not amplitude:  # the straight line: its slope's standard error in closed form
         _, _, r = _line(tb, yb)
         dt = tb - tb.mean()
         return math.sqrt(float(r @ r) / (nb - p) / float(dt @ dt)), nb
-    x = _design(tb, sb, amplitude)
+    x = _design(tb, np.bincount(idx, s, nb) / count, amplitude)
     _, r = _regress(x, yb)
     try:
         cov = float(r @ r) / (nb - p) * np.linalg.inv(x.T @ x)
@@ -380,13 +381,15 @@ class _ToneSearch:
         self.n = len(t)
         self.basis = np.column_stack((np.ones_like(t), tc, self.r))  # (1, t - mean t, residual)
         self.cs = np.empty((2, len(t)))  # the tone's (cos, sin) columns at the omega evaluated
+        # the views and buffer every evaluation writes and reads, made once
+        self.phase, self.cos, self.sin, self.cs_t = np.empty(len(t)), self.cs[0], self.cs[1], self.cs.T
 
     def rss(self, omega: float) -> float:
-        phase, cs = omega * self.t, self.cs
-        np.cos(phase, out=cs[0])
-        np.sin(phase, out=cs[1])
+        phase, cs = np.multiply(omega, self.t, out=self.phase), self.cs
+        np.cos(phase, out=self.cos)
+        np.sin(phase, out=self.sin)
         (c1, ct, cr), (s1, st, sr) = (cs @ self.basis).tolist()
-        (cc, csd), (_, ss) = (cs @ cs.T).tolist()
+        (cc, csd), (_, ss) = (cs @ self.cs_t).tolist()
         n, sxx = self.n, self.sxx
         g11 = cc - c1 * c1 / n - ct * ct / sxx
         g12 = csd - c1 * s1 / n - ct * st / sxx
@@ -402,6 +405,14 @@ class _ToneSearch:
 TONE_STEPS = 24
 
 
+@functools.lru_cache(maxsize=64)
+def _hann(n: int) -> np.ndarray:
+    """np.hanning(n), kept (read-only): the stopping rule fits windows of the same few lengths."""
+    w = np.hanning(n)
+    w.flags.writeable = False
+    return w
+
+
 def ripple_tone(t: np.ndarray, y: np.ndarray) -> tuple[float, float, float] | None:
     """(omega rad/s, c, s): the sinusoid c cos(omega t) + s sin(omega t) that, fitted together with a
     line, leaves y's smallest residual, among frequencies the window holds TONE_MIN_PERIODS periods of
@@ -415,14 +426,16 @@ def ripple_tone(t: np.ndarray, y: np.ndarray) -> tuple[float, float, float] | No
     dt = span / (n - 1)
     search = _ToneSearch(t, y)
     m = TONE_PADDING * n
-    spec = np.abs(np.fft.rfft(search.r * np.hanning(n), m))
+    spec = np.abs(np.fft.rfft(search.r * _hann(n), m))
     freqs = 2 * np.pi * np.fft.rfftfreq(m, dt)
     lowest = TONE_MIN_PERIODS * 2 * np.pi / span
     band = (freqs >= lowest) & (freqs < 0.95 * np.pi / dt)
     if not band.any():
         return None
     k = int(np.flatnonzero(band)[np.argmax(spec[band])])
-    lo, hi = max(freqs[k] - freqs[1], lowest), freqs[k] + freqs[1]
+    # Python floats for the search's scalar arithmetic (the same IEEE doubles as numpy's scalars, faster)
+    peak, bin_width = float(freqs[k]), float(freqs[1])
+    lo, hi = max(peak - bin_width, lowest), peak + bin_width
     g = 0.5 * (math.sqrt(5.0) - 1.0)
     m1, m2 = hi - g * (hi - lo), lo + g * (hi - lo)
     f1, f2 = search.rss(m1), search.rss(m2)
