@@ -133,9 +133,16 @@ class _Coefficients:
         p0, p1, p2, p3 = phi(h)
         q0, q1 = phi(0.5 * h)[:2]
         self.e2, self.q = q0, 0.5 * h * q1
-        self.ferr = h * (p2 - 4 * p3)
-        # z1 = e z0 + f1 N0 + f2 (Na + Nb) + f3 Nc, as one product with (z0, N0, Na + Nb, Nc)
-        self.final = np.hstack((p0, h * (p1 - 3 * p2 + 4 * p3), 2 * h * (p2 - 2 * p3), h * (4 * p3 - p2)))
+        p3x4 = 4 * p3
+        self.ferr = h * (p2 - p3x4)
+        # z1 = e z0 + f1 N0 + f2 (Na + Nb) + f3 Nc, as one product with (z0, N0, Na + Nb, Nc): the blocks
+        # written in place (h (p1 - 3 p2 + 4 p3), 2 h (p2 - 2 p3), h (4 p3 - p2): the same operations)
+        n = len(p0)
+        final = self.final = np.empty((n, 4 * n))
+        final[:, :n] = p0
+        np.multiply(h, p1 - 3 * p2 + p3x4, out=final[:, n:2 * n])
+        np.multiply(2 * h, p2 - 2 * p3, out=final[:, 2 * n:3 * n])
+        np.multiply(h, p3x4 - p2, out=final[:, 3 * n:])
 
 
 def base_rows(xi: np.ndarray, n_v: int) -> np.ndarray:

@@ -22,6 +22,7 @@ frequency is |Im(lambda)|, the body-frame nutation frequency (rad/s).
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -243,6 +244,14 @@ def linearize_at(sm: SloshModel, eq: RelativeEquilibrium, dyn: Dynamics) -> Line
 NEAR_BEST = 0.9
 
 
+@functools.lru_cache(maxsize=16)
+def _upper(n: int) -> np.ndarray:
+    """The (read-only) mask of an n x n matrix's upper triangle, diagonal included."""
+    mask = np.triu(np.ones((n, n), dtype=bool))
+    mask.flags.writeable = False
+    return mask
+
+
 def linear_result(sm: SloshModel, eq: RelativeEquilibrium, a: np.ndarray, dyn: Dynamics) -> LinearResult:
     """The nutation mode of the state matrix ``a`` about ``eq`` (the eigen-analysis of
     :func:`linearize_at`; studies call it directly on matrices they assemble themselves)."""
@@ -259,7 +268,9 @@ def linear_result(sm: SloshModel, eq: RelativeEquilibrium, a: np.ndarray, dyn: D
     # Rigid rotations about the CM about each principal axis, as generalised velocities (joints at rest).
     nv = model.nv
     m = pin.crba(model, dyn.data, q)
-    m = np.triu(m) + np.triu(m, 1).T
+    # the upper triangle (crba's) mirrored: np.triu(m) + np.triu(m, 1).T, whose + 0.0 also turns a -0.0
+    # into 0.0, in one select (np.triu builds its mask on every call: 15 us each)
+    m = np.where(_upper(nv), m, m.T) + 0.0
     rotations = np.zeros((nv, 3))
     for i in range(3):
         rotations[ROOT_LINEAR, i] = cross3(axes.com, axes.axes[:, i])
