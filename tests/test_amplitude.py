@@ -174,3 +174,18 @@ def test_the_cli_reports_the_extrapolation(tipped, capsys, tmp_path):
     assert res["tau_s"] == pytest.approx(tipped[2].tau_s, rel=1e-9)
     assert main(["timeconst", path, "--rpm", f"{RPM:g}", "--method", "simulate"]) == 0
     assert "extrapolated to zero amplitude" in capsys.readouterr().out
+
+
+def test_a_second_run_too_near_the_first_amplitude_is_not_used_and_says_so(tipped, monkeypatch):
+    """The lever guard: a second run whose window's mean theta^2 is above LEVER_MAX of the first's (forced
+    here by starting it from 0.9 of the first's nutation) would extrapolate on too short a lever; the
+    first run stands, and the warning says its bar does not cover the finite-amplitude bias."""
+    import importlib
+    tc = importlib.import_module("slosh_pin.timeconst")
+    monkeypatch.setattr(tc, "SECOND_START", 0.9)
+    sm, lin, _ = tipped
+    sim = sp.time_constant(sm, RPM, "simulate")
+    assert sim.amplitude is None
+    assert "second run meant to measure the finite-amplitude bias" in sim.warning
+    # the first run's own answer, off as in the first test: the warning is what keeps it honest
+    assert abs(sim.tau_s - lin.tau_s) > 3 * sim.tau_err_s
