@@ -49,12 +49,10 @@ def slosh_gain(history, fit: Fit, frequency_rad_s: float) -> float:
     slosh joints; NaN when the frequency is not a positive number."""
     if not (frequency_rad_s > 0 and math.isfinite(frequency_rad_s)):
         return math.nan
-    t = np.asarray(history.t)
-    sel = (t >= fit.t_start) & (t <= fit.t_end)
-    rates = np.asarray(history.joint_rates)[sel]
-    if rates.size == 0 or not sel.any():
+    rates = np.asarray(history.joint_rates)[_window(history, fit)]
+    if rates.size == 0:
         return 0.0
-    theta = math.sqrt(float(np.mean(np.asarray(history.nutation)[sel] ** 2)))
+    theta = math.sqrt(mean_square(history, fit))
     if not theta > 0:
         return math.nan
     swing = np.sqrt(np.mean(np.sum(rates * rates, axis=2), axis=0))  # per joint, rad/s
@@ -72,11 +70,15 @@ def own_error(fit: Fit) -> float:
     return math.sqrt(max(fit.rate_err_per_s ** 2 - fit.amplitude_allowance ** 2, 0.0))
 
 
+def _window(history, fit: Fit) -> np.ndarray:
+    """The samples of ``history`` in the fit window [t_start, t_end] (a boolean mask)."""
+    t = np.asarray(history.t)
+    return (t >= fit.t_start) & (t <= fit.t_end)
+
+
 def mean_square(history, fit: Fit) -> float:
     """The mean nutation angle squared (rad^2) over the fit window."""
-    t = np.asarray(history.t)
-    sel = (t >= fit.t_start) & (t <= fit.t_end)
-    return float(np.mean(np.asarray(history.nutation)[sel] ** 2))
+    return float(np.mean(np.asarray(history.nutation)[_window(history, fit)] ** 2))
 
 
 def second_precision(fit: Fit, precision: float) -> float:

@@ -100,9 +100,15 @@ def spring_energy(pv: Pivots, q: np.ndarray, theta: np.ndarray | None = None) ->
     else:
         x = rotation_vectors(pv, q) if theta is None else theta
         if pv.n < VECTORISE_FROM:  # plain floats: numpy's per-call overhead dominates on a few joints
-            return 0.5 * sum(kx * a * a + ky * b * b + kz * c * c
-                             for (_, _, (kx, ky, kz), _), (a, b, c) in zip(pv.scalars, x.tolist()))
+            return _spring_sum(pv, x.tolist())
     return 0.5 * float(np.sum(pv.stiffness * x * x))
+
+
+def _spring_sum(pv: Pivots, rows) -> float:
+    """1/2 sum kx a^2 + ky b^2 + kz c^2 over the joints' rotation vectors ``rows`` ((a, b, c) floats, rad)
+    in plain floats (J): the few-joint path of :func:`spring_energy` and :func:`rotations_and_energy`."""
+    return 0.5 * sum(kx * a * a + ky * b * b + kz * c * c
+                     for (_, _, (kx, ky, kz), _), (a, b, c) in zip(pv.scalars, rows))
 
 
 def rotations_and_energy(pv: Pivots, q: np.ndarray) -> tuple[np.ndarray | list, float]:
@@ -112,8 +118,7 @@ def rotations_and_energy(pv: Pivots, q: np.ndarray) -> tuple[np.ndarray | list, 
     if pv.fast and 0 < pv.n < VECTORISE_FROM:
         qs = q.tolist()
         theta = [quaternion_log3(*qs[iq:iq + 4]) for iq, _, _, _ in pv.scalars]
-        return theta, 0.5 * sum(kx * a * a + ky * b * b + kz * c * c
-                                for (_, _, (kx, ky, kz), _), (a, b, c) in zip(pv.scalars, theta))
+        return theta, _spring_sum(pv, theta)
     theta = rotation_vectors(pv, q)
     return theta, spring_energy(pv, q, theta)
 

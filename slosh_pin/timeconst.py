@@ -187,12 +187,13 @@ def time_constant_at(spin: SteadySpin, method: str = "linear", nutation_deg: flo
                              longest=min(SIM_DURATION, SECOND_LONGEST * first_s))
         fit2, hist2, ran2 = second
         ran += ran2
-        if mean_square(hist2, fit2) <= LEVER_MAX * mean_square(hist, fit):
+        second_ms = mean_square(hist2, fit2)  # rad^2
+        if second_ms <= LEVER_MAX * mean_square(hist, fit):
             fit, amplitude = extrapolate((fit, hist), (fit2, hist2), gain)
         else:
             unmeasured = (f"the slosh bodies swing {gain:.3g} times the nutation angle, and the second run "
                           f"meant to measure the finite-amplitude bias (from {SECOND_START * nutation:.3g} deg) "
-                          f"grew to {math.degrees(math.sqrt(mean_square(hist2, fit2))):.3g} deg, too near the "
+                          f"grew to {math.degrees(math.sqrt(second_ms)):.3g} deg, too near the "
                           "first's: this tau's error bar allows for that bias only as near neutral, where "
                           "the swing is smaller")
     # the re-runs' tightest rtol (each re-run changes it; a second run starts at the first's last)
