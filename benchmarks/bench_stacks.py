@@ -33,6 +33,7 @@ import pinocchio as pin
 
 import slosh_pin as sp
 from slosh_pin.builder import Pendulum, Slug, core_for_totals, write_urdf
+from slosh_pin import integrate, kernels, pivot
 from slosh_pin.crosscheck import mjcf
 from slosh_pin.dynamics import Dynamics
 from slosh_pin.expint import ETD4, deviation_matrix
@@ -229,6 +230,17 @@ def stage_costs(workdir, repeats: int) -> dict:
     calls = {"pin.aba": lambda: pin.aba(sm.model, data, q, v, tau),
              "Dynamics.acceleration": lambda: dyn.acceleration(q, v),
              "etd4 stage N(z)": lambda: etd.remainder(z)}
+    if kernels.COMPILED:  # the same calls on the pure-Python path (no C kernels), interleaved with them
+        def pure(fn):
+            def call():
+                pivot.native = integrate.native = None
+                try:
+                    fn()
+                finally:
+                    pivot.native = integrate.native = kernels.native
+            return call
+        calls["Dynamics.acceleration, pure Python"] = pure(calls["Dynamics.acceleration"])
+        calls["etd4 stage N(z), pure Python"] = pure(calls["etd4 stage N(z)"])
     t = time_interleaved(calls, repeats, inner={k: 2000 for k in calls})
     return {k: v["median"] for k, v in t.items()}
 
@@ -332,6 +344,9 @@ def _run(workdir, quick: bool) -> dict:
     stages = stage_costs(workdir, repeats)
     sw = sweep_4x2(workdir)
     targets["one stage of a one-tank stack <= 5 us"] = stages["Dynamics.acceleration"] <= 5e-6
+    # the 5 us stood against its machine's 2-3 us pin.aba: the same target as a ratio, which
+    # does not depend on how fast this machine is
+    targets["one stage of a one-tank stack <= 2x pin.aba"] = stages["Dynamics.acceleration"] <= 2 * stages["pin.aba"]
     targets["4 x 2 simulate sweep < 60 s on 2 workers"] = sw["wall_s"] < 60 and not sw["errors"]
     text = "\n".join([
         table(["stack", "rpm", "tau linear (s)", "slosh_pin simulate (s)", "slosh_pin run",
@@ -339,7 +354,8 @@ def _run(workdir, quick: bool) -> dict:
                "MuJoCo told, settled (2x the run within too)", "its time", "MuJoCo / slosh_pin",
                "MuJoCo, same stop rule", "its time", "MuJoCo / slosh_pin",
                "MuJoCo at slosh_pin's accuracy (its 2 sigma, settled)", "its time", "MuJoCo / slosh_pin"], rows),
-        "one right-hand side, one-tank stack (medians): " + ", ".join(
+        f"one right-hand side, one-tank stack (medians; C kernels {'on' if kernels.COMPILED else 'not built'}): "
+        + ", ".join(
             f"{k} {fmt_s(v)} ({v / stages['pin.aba']:.1f}x pin.aba)" for k, v in stages.items()),
         f"4 x 2 simulate sweep (three-tank ring, damping 1-100 N m s/rad, 20/60 rpm), 2 workers: "
         f"{sw['wall_s']:.1f} s, {sw['points']} points, {len(sw['errors'])} failed",

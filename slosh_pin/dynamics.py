@@ -37,18 +37,6 @@ class Dynamics:
         hg = pin.computeCentroidalMomentum(self.model, self.data, q, v)
         return hg.linear.copy(), hg.angular.copy()
 
-    def momentum_and_energy(self, q: np.ndarray, v: np.ndarray, theta: np.ndarray | None = None,
-                            spring: float | None = None) -> tuple[np.ndarray, np.ndarray, float]:
-        """(:meth:`momentum`, :meth:`energy`) from one kinematics pass: the centroidal momentum's pass
-        leaves the link velocities the kinetic energy reads (the recorder's per-sample work). The
-        momenta are views of the Force the call returns, a fresh copy of data.hg: no further copy.
-        spring: the pivot springs' energy (J) at q, if known (:func:`~slosh_pin.pivot.rotations_and_energy`)."""
-        model, data = self.model, self.data
-        hg = pin.computeCentroidalMomentum(model, data, q, v)
-        if spring is None:
-            spring = spring_energy(self.pivots, q, theta)
-        return hg.linear, hg.angular, float(pin.computeKineticEnergy(model, data)) + spring
-
     def base_rotation(self, q: np.ndarray) -> np.ndarray:
         """Rotation of the root (core) link in the world."""
         return pin.Quaternion(q[ROOT_QUATERNION]).normalized().matrix()

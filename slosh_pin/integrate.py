@@ -20,6 +20,7 @@ import numpy as np
 import pinocchio as pin
 
 from . import dop853
+from .kernels import native
 from .so3 import VECTORISE_FROM, jr_inv_apply, jr_inv_apply3
 
 
@@ -78,6 +79,12 @@ class LieChart:
         if self.n >= VECTORISE_FROM:
             out[:] = jr_inv_apply(u.reshape(-1, 3), v.reshape(-1, 3)).ravel()
         elif self.n:
+            if native is not None:
+                try:  # jr_inv_apply3 per joint in C (slosh_pin.kernels): bit-equal
+                    native.jr_inv_rows(u, v, out)
+                    return
+                except (BufferError, TypeError, ValueError):  # not contiguous float64: the Python path
+                    pass
             us, vs = u.tolist(), v.tolist()
             rows = []
             for i in range(0, len(vs), 3):

@@ -19,11 +19,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .kernels import native
 from .so3 import VECTORISE_FROM, jr_inv_apply, jr_inv_apply3, joint_rotation, quaternion_log3, quaternion_logs
 from .springs import SPRING_LAWS, SpringLaw
 from .urdf import SloshModel
 
-__all__ = ["Pivots", "pivots_of", "VECTORISE_FROM", "rotation_vectors", "spring_energy", "rotations_and_energy",
+__all__ = ["Pivots", "pivots_of", "VECTORISE_FROM", "rotation_vectors", "spring_energy",
            "pivot_torque",
            "pivot_torque_reference", "pivot_jacobians", "joint_torque3"]
 
@@ -48,6 +49,8 @@ class Pivots:
     fast: bool
     packed: bool
     scalars: tuple
+    #: (n, 9) rows (idx_q, idx_v, kx, ky, kz, cx, cy, cz, sprung) for the C kernel (slosh_pin.kernels)
+    table: np.ndarray
 
     @property
     def n(self) -> int:
@@ -65,7 +68,9 @@ def pivots_of(sm: SloshModel) -> Pivots:
                     for a, b, ka, ca in zip(iq, iv, k, c))
     return Pivots(iq, iv, k, c, (iq[:, None] + np.arange(4)).reshape(-1, 4),
                   (iv[:, None] + np.arange(3)).reshape(-1, 3), laws, all(law.fast for law in laws),
-                  [int(i) for i in iv] == list(range(6, 6 + 3 * len(iv), 3)), scalars)
+                  [int(i) for i in iv] == list(range(6, 6 + 3 * len(iv), 3)), scalars,
+                  np.array([(a, b, *ka, *ca, 0.0 if ka == UNSPRUNG else 1.0) for a, b, ka, ca in scalars],
+                           float).reshape(-1, 9))
 
 
 #: The stiffness of a joint without a spring (N m/rad per axis), as the plain-float path stores it.
@@ -106,21 +111,9 @@ def spring_energy(pv: Pivots, q: np.ndarray, theta: np.ndarray | None = None) ->
 
 def _spring_sum(pv: Pivots, rows) -> float:
     """1/2 sum kx a^2 + ky b^2 + kz c^2 over the joints' rotation vectors ``rows`` ((a, b, c) floats, rad)
-    in plain floats (J): the few-joint path of :func:`spring_energy` and :func:`rotations_and_energy`."""
+    in plain floats (J): the few-joint path of :func:`spring_energy`."""
     return 0.5 * sum(kx * a * a + ky * b * b + kz * c * c
                      for (_, _, (kx, ky, kz), _), (a, b, c) in zip(pv.scalars, rows))
-
-
-def rotations_and_energy(pv: Pivots, q: np.ndarray) -> tuple[np.ndarray | list, float]:
-    """(:func:`rotation_vectors`, :func:`spring_energy`) at q in one pass, bit-equal to the two calls
-    (the recorder's per-sample work). On the plain-float path q is read once and the rotation vectors
-    stay a list of (x, y, z) tuples (rad), which numpy takes as the (n, 3) rows they are."""
-    if pv.fast and 0 < pv.n < VECTORISE_FROM:
-        qs = q.tolist()
-        theta = [quaternion_log3(*qs[iq:iq + 4]) for iq, _, _, _ in pv.scalars]
-        return theta, _spring_sum(pv, theta)
-    theta = rotation_vectors(pv, q)
-    return theta, spring_energy(pv, q, theta)
 
 
 def pivot_torque(pv: Pivots, q: np.ndarray, v: np.ndarray, nv: int, out: np.ndarray | None = None) -> np.ndarray:
@@ -139,6 +132,12 @@ def pivot_torque(pv: Pivots, q: np.ndarray, v: np.ndarray, nv: int, out: np.ndar
         return tau
     n = len(pv.scalars)
     if n < VECTORISE_FROM:
+        if native is not None:
+            try:  # the same arithmetic in C (slosh_pin.kernels): bit-equal, without the per-float cost
+                native.pivot_torque(q, v, pv.table, tau)
+                return tau
+            except (BufferError, TypeError, ValueError):  # not contiguous float64 (numpy: ValueError): Python
+                pass
         qs, vs = q.tolist(), v.tolist()
         if pv.packed and nv == 6 + 3 * n:
             rows = []

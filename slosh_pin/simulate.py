@@ -11,9 +11,10 @@ from .errors import SloshModelError, finite_numbers
 from .history import History
 from .expint import ETD4, deviation_matrix
 from .integrate import RKMK, AdaptiveRKMK, LieChart, tableau
-from .pivot import rotations_and_energy
+from .pivot import rotation_vectors, spring_energy
+from .so3 import quaternion_logs
 from .progress import Progress
-from .spin import nutation_angle_world
+from .spin import nutation_angles
 from .steady import SteadySpin
 from .stepcontrol import FixedSteps, StepLadder, Tolerance
 from .urdf import ROOT_Q, ROOT_V, SloshModel
@@ -143,6 +144,47 @@ class _Health:
             bad = [name for name, iq, iv in self.parts
                    if not (np.isfinite(q[iq]).all() and np.isfinite(v[iv]).all())]
             raise self.fail(k, f"non-finite (NaN/inf) state of the {', '.join(bad)}", q_before)
+
+    def first_failure(self, rec, a: int, b: int) -> int:
+        """The first of rows a..b-1 of the recorder that are a step's own end state (rec.k >= 0) whose
+        :meth:`sample` checks fail, else b: the same tests as arrays over the batch (the first such row
+        ever sets the references, through :meth:`sample` itself)."""
+        rows = np.flatnonzero(rec.k[a:b] >= 0) + a
+        if len(rows) and self.e0 is None:
+            self.fail_at(rec, int(rows[0]))  # sets e0, H0 (or raises on a bad quaternion)
+            rows = rows[1:]
+        if not len(rows):
+            return b
+        q, energy = rec.q[rows], rec.e[rows]
+        bad = np.zeros(len(rows), bool)
+        for s in self.quat_start:
+            bad |= np.abs(np.sqrt(np.einsum("ij,ij->i", q[:, s:s + 4], q[:, s:s + 4])) - 1.0) > QUATERNION_TOL
+        scale = abs(self.e0)
+        lowest = np.minimum.accumulate(np.concatenate(([self.e_min], energy)))[:-1]  # e_min before each row
+        bad |= energy - lowest > ENERGY_RTOL * scale
+        if not self.damped:
+            bad |= self.e0 - energy > ENERGY_RTOL * scale
+        bad |= np.linalg.norm(rec.h[rows] - np.asarray(self.h0), axis=1) > MOMENTUM_RTOL * self.h0_norm
+        return int(rows[np.argmax(bad)]) if bad.any() else b
+
+    def fail_at(self, rec, i: int) -> None:
+        """:meth:`sample` of the recorder's row i, at its own step and clock (raises where it fails)."""
+        self.t, self.h = float(rec.clock[i]), float(rec.hstep[i])
+        before = np.flatnonzero(rec.k[:i] >= 0)
+        if self.e0 is not None and len(before):  # the pose at the sample before it (the near-cut test)
+            self.q_prev = rec.q[before[-1]].copy()
+        self.sample(int(rec.k[i]), rec.q[i], float(rec.e[i]), rec.h[i])
+
+    def passed(self, rec, a: int, b: int) -> None:
+        """Rows a..b-1 passed: the running energy minimum and the last pose move on to them."""
+        rows = np.flatnonzero(rec.k[a:b] >= 0) + a
+        if not len(rows):
+            return
+        energy = rec.e[rows]
+        j = int(np.argmin(energy))
+        if energy[j] < self.e_min:
+            self.e_min, self.t_min = float(energy[j]), float(rec.clock[rows[j]])
+        self.q_prev = rec.q[rows[-1]].copy()
 
     def sample(self, k: int, q: np.ndarray, energy: float, momentum: np.ndarray) -> None:
         """Every recorded sample: unit quaternions; energy never rises (nor moves, undamped); momentum
@@ -432,37 +474,88 @@ CHECK_GROWTH = 1.2
 
 
 class _Stops:
-    """The early stops checked at every recorded sample: the nutation left the stop_growth window, or
-    the caller's ``stop(history)`` (checked at sample counts growing by CHECK_GROWTH) says the run has
-    what it needs."""
+    """The early stops, judged at every recorded sample in order: the nutation left the stop_growth
+    window, or the caller's ``stop(history)`` (checked at sample counts growing by CHECK_GROWTH) says
+    the run has what it needs. The recorder derives its samples in batches (:meth:`_Recorder.derive`),
+    so the judging runs over each batch's rows as they would have come one by one: a run stops at the
+    same sample, and the rows past it are dropped."""
 
     def __init__(self, rec, stop_growth, stop, bar):
         self.rec, self.stop_growth, self.stop, self.bar = rec, stop_growth, stop, bar
-        self.theta0 = rec.nut[0]
+        self.theta0 = None
         # the first check where the rule can first say yes (its fewest samples), else at 64
         self.next_check = max(1, int(getattr(stop, "min_samples", 64)))
+        self.judged = 0  # rows judged so far
 
-    def __call__(self, t: float) -> bool:
+    def due(self) -> bool:
+        """True when the rows recorded so far must be judged now (a stop-rule check, a full batch)."""
         rec = self.rec
-        if self.bar is not None:
-            self.bar.update_to(t)
-        if self.stop_growth and self.theta0 > 0:
-            ratio = rec.nut[rec.count - 1] / self.theta0
-            if ratio > self.stop_growth or ratio < 1.0 / self.stop_growth:
-                return True
-        if self.stop is not None and rec.count >= self.next_check:
-            # after an early first look, the next where the rule can also give up (then CHECK_GROWTH)
-            self.next_check = max(int(rec.count * CHECK_GROWTH) + 1, int(getattr(self.stop, "give_up_samples", 0)))
-            return bool(self.stop(rec.snapshot()))
+        return (rec.count - self.judged >= FLUSH_ROWS
+                or (self.stop is not None and rec.count >= self.next_check))
+
+    def judge(self, health) -> bool:
+        """Derive and judge the rows recorded since the last call (health checks on the steps' own end
+        states among them); True when the run stops at one of them (the recorder is cut there)."""
+        rec = self.rec
+        first, end = self.judged, rec.count
+        if first >= end:
+            return False
+        rec.derive(first, end)
+        bad = health.first_failure(rec, first, end)  # the first row that fails its checks, else end
+        if self.theta0 is None:
+            self.theta0 = float(rec.nut[0])
+        grow, theta0 = self.stop_growth, self.theta0
+        for i in range(first, end):
+            if i == bad:
+                # the row's own check, with the energy minimum of the rows before it in this batch (an
+                # independent review: without it, a rise after a dip was measured from the batch's start)
+                health.passed(rec, first, i)
+                health.fail_at(rec, i)  # raises with the row's own message
+                # (not raised: the arrays' test and the row's own disagree at rounding; go on from it)
+                bad = health.first_failure(rec, i + 1, end)
+            if grow and theta0 > 0:
+                ratio = rec.nut[i] / theta0
+                if ratio > grow or ratio < 1.0 / grow:
+                    return self._cut(i)
+            # the caller's rule, never on the start alone (a run is asked after its first step, as before)
+            if self.stop is not None and i > 0 and i + 1 >= self.next_check:
+                # after an early first look, the next where the rule can also give up (then CHECK_GROWTH)
+                self.next_check = max(int((i + 1) * CHECK_GROWTH) + 1, int(getattr(self.stop, "give_up_samples", 0)))
+                rec.count = i + 1
+                if self.stop(rec.snapshot()):
+                    return self._cut(i)
+                rec.count = end
+        health.passed(rec, first, end)
+        self.judged = end
+        self._show(end - 1)
         return False
+
+    def _cut(self, i: int) -> bool:
+        self.rec.count = self.judged = i + 1
+        self._show(i)
+        return True
+
+    def _show(self, i: int) -> None:
+        if self.bar is not None:  # the progress bar, at the last row kept
+            self.bar.update_to(float(self.rec.t[i]))
+
+
+#: The recorder derives (and the stops judge) its samples in batches of at most this many rows: a
+#: batch's energies, momenta, angles and health checks come from a few array operations, where one
+#: sample at a time cost ~40 us of Python each. A stop is never late (rows past it are dropped); only
+#: a failed energy or momentum check is reported up to this many samples after it happened.
+FLUSH_ROWS = 32
 
 
 def _run(step, clock, health, rec, q, v, stop_growth, stop, bar) -> float:
     """The stepping loop: steps, health checks, samples (those inside a step longer than the sample
-    interval from the scheme's dense output), early stops; returns the largest step taken."""
+    interval from the scheme's dense output), early stops; returns the largest step taken up to the
+    last sample kept."""
     q, v = q.copy(), v.copy()
-    health.sample(0, q, *rec.record(0.0, q, v))
+    rec.record(0.0, q, v, 0, 0.0, 0.0, health.h)
     stops = _Stops(rec, stop_growth, stop, bar)
+    if stops.judge(health):
+        return 0.0
     k = rejected = 0
     h_max = 0.0
     # a diverging state is reported by the health checks, not by numpy's overflow warnings
@@ -473,7 +566,11 @@ def _run(step, clock, health, rec, q, v, stop_growth, stop, bar) -> float:
             health.h = h
             try:
                 q1, v1, ratio = step(q, v, h)
-            except (RuntimeError, ValueError, np.linalg.LinAlgError) as e:  # Pinocchio/numpy, garbage state
+            # Pinocchio/numpy on a garbage state; ArithmeticError: the joints' float arithmetic (a zero
+            # quaternion) in Python or in the C kernels, which raise what Python would
+            except (RuntimeError, ValueError, ArithmeticError, np.linalg.LinAlgError) as e:
+                if stops.judge(health):  # an earlier sample stops the run (or fails its checks) first
+                    break
                 health.t = clock.t + h
                 raise health.fail(k + 1, f"the integrator step failed ({type(e).__name__}: {e})", q) from None
             finite = np.isfinite(q1).all() and np.isfinite(v1).all()
@@ -482,68 +579,85 @@ def _run(step, clock, health, rec, q, v, stop_growth, stop, bar) -> float:
                 if rejected < MAX_REJECTED:
                     continue
             k, rejected, h_max = k + 1, 0, max(h_max, h)
-            health.t = clock.t
             q_before, q, v = q, q1, v1
+            if not finite and stops.judge(health):  # as above
+                break
+            health.t, health.h = clock.t, h
             health.finite(k, q, v, q_before)
             inside = clock.inside(h)
-            if inside and _dense_samples(step, inside, rec, stops):
-                break
+            if inside:
+                for tau, t in inside:  # outputs, never integrated on from: no health check of their own
+                    rec.record(t, *step.dense(tau), -1, clock.t, h_max, h)
             if clock.at_sample or clock.done:
-                health.sample(k, q, *rec.record(clock.t, q, v))
-                if stops(clock.t):
-                    break
+                rec.record(clock.t, q, v, k, clock.t, h_max, h)
+            if (stops.due() or clock.done) and stops.judge(health):
+                break
             if k > MAX_STEPS:
+                if stops.judge(health):
+                    break
                 raise health.fail(k, f"more than MAX_STEPS = {MAX_STEPS:.0e} steps", q)
-    return h_max
-
-
-def _dense_samples(step, inside, rec, stops) -> bool:
-    """Record the samples strictly inside the step just taken (``inside``: (offset, time) s) from the
-    scheme's dense output; True when the run stops at one of them. The health checks stay on the
-    steps' own end states: dense states are outputs, never integrated on from."""
-    for tau, t in inside:
-        q, v = step.dense(tau)
-        rec.record(t, q, v)
-        if stops(t):
-            return True
-    return False
+    return float(rec.hmax[rec.count - 1])
 
 
 class _Recorder:
-    """The history of one run, allocated once: one row per recorded sample, never per stage."""
+    """The history of one run, allocated once: one row per recorded sample, never per stage. A sample
+    is stored as (t, q, v) and its energy, momenta, angles and dissipation are derived later in
+    batches (:meth:`derive`)."""
 
     def __init__(self, sm: SloshModel, dyn: Dynamics, spin_axis: np.ndarray, n_rec: int, w: float,
                  integrator: str, steady: tuple[float, float], start: str = ""):
         self.sm, self.w, self.integrator, self.start = sm, w, integrator, start
         self.steady = steady  # (energy J, |H| N m s) of the steady spin started from, or NaNs
         self.dyn, self.spin_axis, self.pv = dyn, spin_axis, dyn.pivots
-        self.axis = [float(a) for a in spin_axis]  # plain floats for the per-sample work
+        self.axis = np.asarray(spin_axis, float)
         pv, model = self.pv, sm.model
         self.iv = np.concatenate([np.arange(i, i + 3) for i in pv.idx_v]) if pv.n else np.zeros(0, int)
         self.packed = np.array_equal(self.iv, np.arange(6, model.nv))
         self.t, self.nut, self.spin, self.e, self.power = (np.empty(n_rec) for _ in range(5))
         self.c = pv.damping.ravel()
-        self.h, self.p = np.empty((n_rec, 3)), np.empty((n_rec, 3))
+        self.hp = np.empty((n_rec, 6))  # centroidal momentum rows (linear, angular)
+        self.p, self.h = self.hp[:, :3], self.hp[:, 3:]
         self.th, self.om = np.empty((n_rec, pv.n, 3)), np.empty((n_rec, pv.n, 3))
-        self.om_rows = self.om.reshape(n_rec, 3 * pv.n)  # a view: a sample's rates go in unreshaped
         self.q, self.v = np.empty((n_rec, model.nq)), np.empty((n_rec, model.nv))
+        # per row: the step it ends (-1: a dense output inside a step), the clock then (s), the largest
+        # step so far (s): what a health failure reports, and the run's dt if it stops there
+        self.k, self.clock, self.hmax, self.hstep = (np.empty(n_rec, int), np.empty(n_rec), np.empty(n_rec),
+                                                     np.empty(n_rec))
         self.count = 0
 
-    def record(self, t: float, q: np.ndarray, v: np.ndarray) -> tuple[float, np.ndarray]:
-        """Record the sample (t, q, v); returns its (energy, angular momentum) for the health check."""
-        i, axis = self.count, self.axis
-        theta, spring = rotations_and_energy(self.pv, q)
-        p, hw, energy = self.dyn.momentum_and_energy(q, v, spring=spring)
-        w0, w1, w2 = v[3:6].tolist()
-        self.t[i], self.e[i], self.spin[i] = t, energy, w0 * axis[0] + w1 * axis[1] + w2 * axis[2]
-        self.nut[i] = nutation_angle_world(q[3:7].tolist(), axis, hw.tolist())
-        self.h[i], self.p[i], self.th[i] = hw, p, theta
-        om = v[6:] if self.packed else v[self.iv]  # the joints' rates (a view when they follow the base)
-        self.om_rows[i] = om
-        self.power[i] = float(om @ (self.c * om))
+    def record(self, t: float, q: np.ndarray, v: np.ndarray, k: int, clock: float, h_max: float,
+               h: float) -> None:
+        """Store the sample (t, q, v) of step k (-1: inside a step) of h s, the clock then at ``clock`` s."""
+        i = self.count
+        self.t[i], self.k[i], self.clock[i], self.hmax[i], self.hstep[i] = t, k, clock, h_max, h
         self.q[i], self.v[i] = q, v
         self.count += 1
-        return energy, hw
+
+    def derive(self, a: int, b: int) -> None:
+        """Energy (J), momenta, nutation (rad), spin rate, joint angles and rates, dissipation (W) of
+        rows a..b-1: Pinocchio's centroidal momentum and kinetic energy per row, the rest as arrays."""
+        model, data, pv = self.sm.model, self.dyn.data, self.pv
+        qs, vs = self.q[a:b], self.v[a:b]
+        ke = np.empty(b - a)
+        hp = self.hp
+        for i in range(a, b):
+            hp[i] = pin.computeCentroidalMomentum(model, data, self.q[i], self.v[i]).vector
+            ke[i - a] = pin.computeKineticEnergy(model, data)
+        if pv.n and pv.fast:
+            theta = quaternion_logs(qs[:, pv.quat_index].reshape(-1, 4)).reshape(b - a, pv.n, 3)
+            spring = 0.5 * np.einsum("rjk,jk,rjk->r", theta, pv.stiffness, theta)
+        elif pv.n:  # a spring law without the vectorised path: row by row, its own law
+            theta = np.array([rotation_vectors(pv, qi) for qi in qs])
+            spring = np.array([spring_energy(pv, qi, th) for qi, th in zip(qs, theta)])
+        else:
+            theta, spring = np.zeros((b - a, 0, 3)), 0.0
+        self.th[a:b] = theta
+        self.e[a:b] = ke + spring
+        self.spin[a:b] = vs[:, 3:6] @ self.axis
+        self.nut[a:b] = nutation_angles(qs[:, 3:7], self.axis, self.h[a:b])
+        om = vs[:, 6:] if self.packed else vs[:, self.iv]
+        self.om[a:b] = om.reshape(b - a, pv.n, 3)
+        self.power[a:b] = (om * om) @ self.c
 
     def history(self, h: float) -> History:
         """The run's History (copies: the unused tail is freed); h: its (largest) step, s."""

@@ -117,22 +117,20 @@ def nutation_angle(h_body: np.ndarray, spin_axis: np.ndarray) -> float:
     return math.atan2(math.sqrt(c0 * c0 + c1 * c1 + c2 * c2), float(spin_axis @ h_body))
 
 
-def nutation_angle_world(quat: list[float], spin_axis: list[float], h_world: list[float]) -> float:
-    """:func:`nutation_angle` from the world-frame momentum and the core's quaternion (x, y, z, w), in
-    plain floats (the recorder's per-sample work: rotating the body spin axis into the world frame
-    keeps the angle, and costs a microsecond where the rotation matrix costs three)."""
-    x, y, z, w = quat
-    n = math.sqrt(x * x + y * y + z * z + w * w)
-    x, y, z, w = x / n, y / n, z / n, w / n
-    s0, s1, s2 = spin_axis
-    # R s = s + 2 w (u x s) + 2 u x (u x s), u = (x, y, z)
+def nutation_angles(quats: np.ndarray, spin_axis: np.ndarray, h_world: np.ndarray) -> np.ndarray:
+    """:func:`nutation_angle` of many samples at once (rad), from the world-frame momentum: quats (n, 4)
+    the core's (x, y, z, w), spin_axis (3,) in the body, h_world (n, 3) N m s (the recorder's batches).
+    Rotating the body spin axis into the world keeps the angle; written out on columns, because
+    np.cross's axis handling costs more than the arithmetic at these sizes."""
+    x, y, z, w = (quats / np.sqrt(np.einsum("ij,ij->i", quats, quats))[:, None]).T
+    s0, s1, s2 = (float(a) for a in spin_axis)
     c0, c1, c2 = y * s2 - z * s1, z * s0 - x * s2, x * s1 - y * s0
     a0 = s0 + 2.0 * (w * c0 + y * c2 - z * c1)
     a1 = s1 + 2.0 * (w * c1 + z * c0 - x * c2)
-    a2 = s2 + 2.0 * (w * c2 + x * c1 - y * c0)
-    h0, h1, h2 = h_world
+    a2 = s2 + 2.0 * (w * c2 + x * c1 - y * c0)  # R s = s + 2 w (u x s) + 2 u x (u x s), u = (x, y, z)
+    h0, h1, h2 = h_world.T
     d0, d1, d2 = a1 * h2 - a2 * h1, a2 * h0 - a0 * h2, a0 * h1 - a1 * h0
-    return math.atan2(math.sqrt(d0 * d0 + d1 * d1 + d2 * d2), a0 * h0 + a1 * h1 + a2 * h2)
+    return np.arctan2(np.sqrt(d0 * d0 + d1 * d1 + d2 * d2), a0 * h0 + a1 * h1 + a2 * h2)
 
 
 def check_stable_spin(sm: SloshModel, axes: StackAxes) -> None:

@@ -1,0 +1,30 @@
+"""The optional C kernels of the few-joint hot path (``slosh_pin/_kernels.c``, built by setup.py
+when the machine has a C compiler).
+
+They compute exactly what the plain-float Python functions compute, with the same operations in the
+same order (no fused multiply-add), so results are bit-for-bit the same with or without them
+(tests/test_kernels.py): :func:`slosh_pin.pivot.joint_torque3` for every joint
+(``pivot_torque(q, v, table, out)``) and :func:`slosh_pin.so3.jr_inv_apply3` for every joint's Lie
+chart (``jr_inv_rows(u, v, out)``). What they save is Python's per-float overhead: on a two-joint
+stack Dynamics.acceleration costs about 4x a bare ``pin.aba`` call in Python and about 1.3x with them
+(benchmarks/bench_stacks.py reports both).
+
+``COMPILED`` is True when the extension loaded; ``SLOSH_PIN_PURE_PYTHON=1`` in the environment turns
+it off (the tests compare both paths).
+"""
+from __future__ import annotations
+
+import os
+from types import SimpleNamespace
+
+try:
+    if os.environ.get("SLOSH_PIN_PURE_PYTHON", "") not in ("", "0"):
+        raise ImportError("SLOSH_PIN_PURE_PYTHON is set")
+    from ._kernels import jr_inv_rows, pivot_torque
+    native = SimpleNamespace(pivot_torque=pivot_torque, jr_inv_rows=jr_inv_rows)
+except ImportError:  # no compiler at install time, or turned off: the Python path
+    native = None
+
+COMPILED = native is not None
+
+__all__ = ["COMPILED", "native"]
