@@ -6,7 +6,7 @@ same order (no fused multiply-add), so results are bit-for-bit the same with or 
 (tests/test_kernels.py): :func:`slosh_pin.pivot.joint_torque3` for every joint
 (``pivot_torque(q, v, table, out)``) and :func:`slosh_pin.so3.jr_inv_apply3` for every joint's Lie
 chart (``jr_inv_rows(u, v, out)``). What they save is Python's per-float overhead: on a two-joint
-stack Dynamics.acceleration costs about 4x a bare ``pin.aba`` call in Python and about 1.3x with them
+stack Dynamics.acceleration costs about 4.2x a bare ``pin.aba`` call in Python and 1.4-1.7x with them
 (benchmarks/bench_stacks.py reports both).
 
 ``COMPILED`` is True when the extension loaded; ``SLOSH_PIN_PURE_PYTHON=1`` in the environment turns

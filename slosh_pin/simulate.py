@@ -149,7 +149,7 @@ class _Health:
         """The first of rows a..b-1 of the recorder that are a step's own end state (rec.k >= 0) whose
         :meth:`sample` checks fail, else b: the same tests as arrays over the batch (the first such row
         ever sets the references, through :meth:`sample` itself)."""
-        rows = np.flatnonzero(rec.k[a:b] >= 0) + a
+        rows = rec.step_rows(a, b)
         if len(rows) and self.e0 is None:
             self.fail_at(rec, int(rows[0]))  # sets e0, H0 (or raises on a bad quaternion)
             rows = rows[1:]
@@ -170,14 +170,14 @@ class _Health:
     def fail_at(self, rec, i: int) -> None:
         """:meth:`sample` of the recorder's row i, at its own step and clock (raises where it fails)."""
         self.t, self.h = float(rec.clock[i]), float(rec.hstep[i])
-        before = np.flatnonzero(rec.k[:i] >= 0)
+        before = rec.step_rows(0, i)
         if self.e0 is not None and len(before):  # the pose at the sample before it (the near-cut test)
             self.q_prev = rec.q[before[-1]].copy()
         self.sample(int(rec.k[i]), rec.q[i], float(rec.e[i]), rec.h[i])
 
     def passed(self, rec, a: int, b: int) -> None:
         """Rows a..b-1 passed: the running energy minimum and the last pose move on to them."""
-        rows = np.flatnonzero(rec.k[a:b] >= 0) + a
+        rows = rec.step_rows(a, b)
         if not len(rows):
             return
         energy = rec.e[rows]
@@ -187,8 +187,8 @@ class _Health:
         self.q_prev = rec.q[rows[-1]].copy()
 
     def sample(self, k: int, q: np.ndarray, energy: float, momentum: np.ndarray) -> None:
-        """Every recorded sample: unit quaternions; energy never rises (nor moves, undamped); momentum
-        constant."""
+        """One step-end sample (through :meth:`fail_at`; :meth:`first_failure` runs the same tests on a
+        batch): unit quaternions; energy never rises (nor moves, undamped); momentum constant."""
         qs = q.tolist()
         dev = [abs(math.sqrt(sum(x * x for x in qs[a:a + 4])) - 1.0) for a in self.quat_start]
         if max(dev) > QUATERNION_TOL:
@@ -542,8 +542,9 @@ class _Stops:
 
 #: The recorder derives (and the stops judge) its samples in batches of at most this many rows: a
 #: batch's energies, momenta, angles and health checks come from a few array operations, where one
-#: sample at a time cost ~40 us of Python each. A stop is never late (rows past it are dropped); only
-#: a failed energy or momentum check is reported up to this many samples after it happened.
+#: sample at a time cost ~40 us of Python each. A stop is never late (rows past it are dropped, so a run
+#: that stops on its growth may have integrated up to this many samples more); a failed energy,
+#: momentum or quaternion check is reported as at its own step, up to this many samples later.
 FLUSH_ROWS = 32
 
 
@@ -632,6 +633,10 @@ class _Recorder:
         self.t[i], self.k[i], self.clock[i], self.hmax[i], self.hstep[i] = t, k, clock, h_max, h
         self.q[i], self.v[i] = q, v
         self.count += 1
+
+    def step_rows(self, a: int, b: int) -> np.ndarray:
+        """The indices among rows a..b-1 that are a step's own end state (the health checks' rows)."""
+        return np.flatnonzero(self.k[a:b] >= 0) + a
 
     def derive(self, a: int, b: int) -> None:
         """Energy (J), momenta, nutation (rad), spin rate, joint angles and rates, dissipation (W) of

@@ -45,9 +45,7 @@ class Tolerance:
         """The ratio against the larger deviation of a step's two ends (the exponential scheme's norm):
         :meth:`ratio` of :meth:`size` written out (the step's hot path; the same arithmetic)."""
         nv, ww = self.nv, self.w * self.w
-        e = math.sqrt(float(err[:nv] @ err[:nv]) + ww * float(err[nv:] @ err[nv:]))
-        a = math.sqrt(float(z0[:nv] @ z0[:nv]) + ww * float(z0[nv:] @ z0[nv:]))
-        b = math.sqrt(float(z1[:nv] @ z1[:nv]) + ww * float(z1[nv:] @ z1[nv:]))
+        e, a, b = (math.sqrt(float(x[:nv] @ x[:nv]) + ww * float(x[nv:] @ x[nv:])) for x in (err, z0, z1))
         return e / (self.rtol * max(a, b) + self.floor)
 
 

@@ -70,13 +70,12 @@ def test_a_run_is_the_same_with_or_without_the_kernels(monkeypatch, triana_pendu
     """A whole default time constant (etd4, the chart and the torques at every stage) and a fixed-step
     rk8 run: identical with the C kernels and with the Python path; a non-contiguous rate vector
     falls back to Python with the same torque."""
-    two = triana_pendulum
-    with_c = sp.time_constant(two, 60.0, "simulate")
-    run_c = sp.simulate(two, 60.0, nutation_deg=1.0, duration=20.0)
+    with_c = sp.time_constant(triana_pendulum, 60.0, "simulate")
+    run_c = sp.simulate(triana_pendulum, 60.0, nutation_deg=1.0, duration=20.0)
     monkeypatch.setattr(pivot, "native", None)
     monkeypatch.setattr(integrate, "native", None)
-    without = sp.time_constant(two, 60.0, "simulate")
-    run_py = sp.simulate(two, 60.0, nutation_deg=1.0, duration=20.0)
+    without = sp.time_constant(triana_pendulum, 60.0, "simulate")
+    run_py = sp.simulate(triana_pendulum, 60.0, nutation_deg=1.0, duration=20.0)
     assert with_c.tau_s == without.tau_s and with_c.tau_err_s == without.tau_err_s
     np.testing.assert_array_equal(with_c.detail[1].q, without.detail[1].q)
     np.testing.assert_array_equal(run_c.q, run_py.q)
