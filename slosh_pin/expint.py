@@ -29,7 +29,7 @@ near steady spin N is nearly linear there and it underestimated the error by 100
 
 phi_k(hL) of the ladder's half sample interval come from one scaling and modified squaring
 (:func:`phi_functions`), and every multiple of it (steps, half steps, sample offsets) from an addition rule
-(:meth:`ETD4.phi_multiple`); the step controller (:mod:`slosh_pin.stepcontrol`) moves on a ladder of
+(:meth:`ETD4.psi_multiple`); the step controller (:mod:`slosh_pin.stepcontrol`) moves on a ladder of
 sizes. The estimate is not monotonic in h at long steps (docs/performance.md): the ladder climbs from
 below.
 """
@@ -101,48 +101,58 @@ def phi_functions(z: np.ndarray, kmax: int) -> list[np.ndarray]:
     with _one_blas_thread(n):
         powers = [ident, b]
         for _ in range(TAYLOR_BLOCK - 1):
-            powers.append(powers[-1] @ b)
-        # the blocks sum_r c_(i+r) B^r of all i at once, term by term (the same sums in the same order
-        # as one block at a time: bit-equal)
-        blocks = coef[:, 0, None, None] * powers[0]
-        for r in range(1, TAYLOR_BLOCK):
-            blocks += coef[:, r, None, None] * powers[r]
+            powers.append(powers[-1].dot(b))
+        # the blocks sum_r c_(i+r) B^r of all i at once (one product of the coefficients with the stacked
+        # powers: the per-call cost of numpy, not the arithmetic, is what these sizes pay)
+        blocks = coef.dot(np.array(powers[:TAYLOR_BLOCK]).reshape(TAYLOR_BLOCK, -1)).reshape(-1, n, n)
         acc = blocks[-1]
         for block in reversed(blocks[:-1]):
-            acc = acc @ powers[TAYLOR_BLOCK] + block
+            acc = acc.dot(powers[TAYLOR_BLOCK]) + block
         phis = [acc]
         for k in range(kmax - 1, -1, -1):
-            phis.insert(0, b @ phis[0] + inv[k] * ident)
+            phis.insert(0, b.dot(phis[0]) + inv[k] * ident)
+        phis = np.array(phis)
+        if s:
+            # the doubling of all k at once: phi_0 times the stack, plus the lower-triangular sums
+            tri = np.array([[inv[k - j] if j <= k else 0.0 for j in range(1, kmax + 1)] for k in range(1, kmax + 1)])
+            halves = (0.5 ** np.arange(kmax + 1))[:, None, None]
         for _ in range(s):
-            e = phis[0]
-            doubled = [e @ e]
-            for k in range(1, kmax + 1):
-                acc = e @ phis[k]
-                for j in range(1, k + 1):
-                    acc += inv[k - j] * phis[j]
-                doubled.append(acc * 0.5 ** k)
+            doubled = np.matmul(phis[0], phis)
+            doubled[1:] += tri.dot(phis[1:].reshape(kmax, -1)).reshape(kmax, n, n)
+            doubled *= halves
             phis = doubled
+    return list(phis)
     return phis
 
 
-class _Coefficients:
-    """The matrices of one ETDRK4 step of size h (computed once per size); ``phi(tau)`` returns the
-    cached [phi_0..phi_3](tau L)."""
+def _scaled(phis: list[np.ndarray], t: float) -> np.ndarray:
+    """psi_k = t^k phi_k stacked (k, n, n) from [phi_0, .., phi_k]."""
+    return np.array(phis) * (float(t) ** np.arange(float(len(phis))))[:, None, None]
 
-    def __init__(self, phi, h: float):
-        p0, p1, p2, p3 = phi(h)
-        q0, q1 = phi(0.5 * h)[:2]
-        self.e2, self.q = q0, 0.5 * h * q1
-        p3x4 = 4 * p3
-        self.ferr = h * (p2 - p3x4)
-        # z1 = e z0 + f1 N0 + f2 (Na + Nb) + f3 Nc, as one product with (z0, N0, Na + Nb, Nc): the blocks
-        # written in place (h (p1 - 3 p2 + 4 p3), 2 h (p2 - 2 p3), h (4 p3 - p2): the same operations)
-        n = len(p0)
-        final = self.final = np.empty((n, 4 * n))
-        final[:, :n] = p0
-        np.multiply(h, p1 - 3 * p2 + p3x4, out=final[:, n:2 * n])
-        np.multiply(2 * h, p2 - 2 * p3, out=final[:, 2 * n:3 * n])
-        np.multiply(h, p3x4 - p2, out=final[:, 3 * n:])
+
+class _Coefficients:
+    """The matrices of one ETDRK4 step of size h (computed once per size), from psi(h) and psi(h / 2),
+    psi_k(t) = t^k phi_k(t L) stacked (4, n, n) (:meth:`ETD4.psi`)."""
+
+    def __init__(self, psi_h: np.ndarray, psi_half: np.ndarray, h: float):
+        n = psi_h.shape[1]
+        self.e2, self.q = psi_half[0], psi_half[1]  # phi_0(hL/2), (h/2) phi_1(hL/2)
+        # the third stage's e2 a + q (2 Nb - N0) as one product with (a, Nb, N0): exact scalings of q
+        stage_c = self.stage_c = np.empty((n, 3 * n))
+        stage_c[:, :n] = self.e2
+        np.multiply(2.0, self.q, out=stage_c[:, n:2 * n])
+        np.negative(self.q, out=stage_c[:, 2 * n:])
+        # (err, z1) as one product with (z0, N0, Na, Nb, Nc): err = ferr (Na + Nb - N0 - Nc) and
+        # z1 = p0 z0 + f1 N0 + f2 (Na + Nb) + f3 Nc, with (p_k = phi_k(hL) = psi_k / h^k)
+        # ferr = h (p2 - 4 p3), f1 = h (p1 - 3 p2 + 4 p3), f2 = 2 h (p2 - 2 p3), f3 = h (4 p3 - p2):
+        # the ten blocks as one product of scalars with the psi stack (where twenty numpy calls cost
+        # ~70 us a size), laid out as the (2n, 5n) matrix
+        a, b = 1.0 / h, 1.0 / (h * h)
+        ferr, f2 = (0.0, 0.0, a, -4.0 * b), (0.0, 0.0, 2.0 * a, -4.0 * b)
+        scalars = np.array([(0.0, 0.0, 0.0, 0.0), tuple(-x for x in ferr), ferr, ferr, tuple(-x for x in ferr),
+                            (1.0, 0.0, 0.0, 0.0), (0.0, 1.0, -3.0 * a, 4.0 * b), f2, f2, (0.0, 0.0, -a, 4.0 * b)])
+        blocks = scalars.dot(psi_h.reshape(4, -1))  # (10, n n)
+        self.final = blocks.reshape(2, 5, n, n).transpose(0, 2, 1, 3).reshape(2 * n, 5 * n)
 
 
 def base_rows(xi: np.ndarray, n_v: int) -> np.ndarray:
@@ -165,16 +175,16 @@ def deviation_matrix(a: np.ndarray, xi: np.ndarray) -> np.ndarray:
 class ETD4:
     """ETDRK4 steps about the relative equilibrium (q_eq, v_eq) with linear part ``lin`` (the matrix L of
     the module doc; :func:`deviation_matrix`). accel(q, v) -> dv/dt. ``step(q, v, h, norm)`` returns
-    (q, v, ratio) with ratio = norm(err, z0, z1) of the embedded error estimate err (units of z); the
-    estimate is O(h^3) (the controller's exponent)."""
+    (q, v, ratio) with ratio = norm(rows), rows = (z0, err, z1) stacked (3, n), err the embedded error
+    estimate (units of z); the estimate is O(h^3) (the controller's exponent)."""
 
     order = 3
 
     def __init__(self, model: pin.Model, accel, q_eq: np.ndarray, v_eq: np.ndarray, lin: np.ndarray,
                  grid: float = 0.0):
         self.model, self.accel = model, accel
-        self.grid = float(grid)  # s: phi at multiples of it come from phi(grid) (phi_multiple)
-        self._psi: dict = {}  # m -> psi_k(m grid L), k = 0..3 (phi_multiple)
+        self.grid = float(grid)  # s: phi at multiples of it come from phi(grid) (psi_multiple)
+        self._psi: dict = {}  # m -> psi_k(m grid), k = 0..3, stacked (psi_multiple)
         self.q_eq, self.v_eq = np.asarray(q_eq, float), np.asarray(v_eq, float)
         self.xi = self.v_eq[:6].copy()
         self.xi_motion = pin.Motion(self.xi)
@@ -185,9 +195,9 @@ class ETD4:
         self.chart = LieChart(model)
         self._dq = np.zeros(self.nv)  # the joints' chart step from q_eq (its base entries stay zero)
         self._cache: dict[float, _Coefficients] = {}
-        self._phi: dict[float, list[np.ndarray]] = {}
+        self._phi: dict[float, np.ndarray] = {}  # tau -> psi(tau)
         self.evaluations = 0
-        self._last = None  # (q, h, z0, N0, Na + Nb, Nc) of the last step, for dense output
+        self._last = None  # (q, h, z0, N0, Na, Nb, Nc) of the last step, for dense output
         self._dense: dict[float, np.ndarray] = {}  # d -> the dense output's march matrix M(d)
         self._march = None
         self._drift: dict[float, np.ndarray] = {}  # h -> the steady-spin drift (h xi, 0) of state()
@@ -200,30 +210,34 @@ class ETD4:
         m = round(tau / self.grid) if self.grid > 0 else 0
         return m if m >= 1 and abs(tau - m * self.grid) <= 1e-12 * tau else 0
 
-    def phi(self, tau: float) -> list[np.ndarray]:
-        """[phi_0, .., phi_3](tau L), cached. Steps and dense-output offsets are multiples m of ``grid``
-        (half the sample interval: the ladder's rungs, their half steps and the samples inside a step),
-        so those come from one :func:`phi_functions` (of grid L) by :meth:`phi_multiple`; any other tau
-        (a step below the sample interval) from its own."""
+    def psi(self, tau: float) -> np.ndarray:
+        """psi_k(tau) = tau^k phi_k(tau L), k = 0..3, stacked (4, n, n), cached: what the step's and the dense
+        output's matrices are made of. Steps and dense-output offsets are multiples m of ``grid`` (half
+        the sample interval: the ladder's rungs, their half steps and the samples inside a step), so those
+        come from one :func:`phi_functions` (of grid L) by :meth:`psi_multiple`; any other tau (a step
+        below the sample interval) from its own."""
         p = self._phi.get(tau)
         if p is None:
             m = self._multiple(tau)
-            p = self._phi[tau] = self.phi_multiple(m) if m else phi_functions(tau * self.lin, 3)
+            p = self._phi[tau] = self.psi_multiple(m) if m else _scaled(phi_functions(tau * self.lin, 3), tau)
         return p
 
-    def phi_multiple(self, m: int) -> list[np.ndarray]:
-        """[phi_0, .., phi_3](m grid L) from phi(grid L) by the addition rule of psi_k(t) = t^k phi_k(tL)
+    def phi(self, tau: float) -> list[np.ndarray]:
+        """[phi_0, .., phi_3](tau L) (from :meth:`psi`)."""
+        return list(self.psi(tau) * (float(tau) ** -np.arange(4.0))[:, None, None])
+
+    def psi_multiple(self, m: int) -> np.ndarray:
+        """psi_k(m grid) = (m grid)^k phi_k(m grid L), k = 0..3, from phi(grid L) by the addition rule
         (split the integral psi_k(t) = int_0^t e^((t - s) L) s^(k-1) / (k-1)! ds at s = b):
 
             psi_k(a + b) = psi_0(a) psi_k(b) + sum_{i=1..k} b^(k-i) / (k-i)! psi_i(a),
 
         four small matrix products per use instead of a new exponential (tested against SciPy's
-        exponential of the block matrix to 1e-12). A run needs the powers of two (its steps and half steps), so an even m is doubled
-        from m / 2 (a = b); an odd one adds the grid to m - 1."""
+        exponential of the block matrix to 1e-12). A run needs the powers of two (its steps and half
+        steps), so an even m is doubled from m / 2 (a = b); an odd one adds the grid to m - 1."""
         psi = self._psi
         if 1 not in psi:
-            p = phi_functions(self.grid * self.lin, 3)
-            psi[1] = [p[0], self.grid * p[1], self.grid ** 2 * p[2], self.grid ** 3 * p[3]]
+            psi[1] = _scaled(phi_functions(self.grid * self.lin, 3), self.grid)
         chain = [m]
         while chain[-1] not in psi:
             k = chain[-1]
@@ -232,16 +246,17 @@ class ETD4:
             for k in reversed(chain[:-1]):
                 left, right = (k // 2, k // 2) if k % 2 == 0 else (1, k - 1)
                 pa, pb, b = psi[left], psi[right], right * self.grid
-                e = pa[0]
-                psi[k] = [e @ pb[0], e @ pb[1] + pa[1], e @ pb[2] + b * pa[1] + pa[2],
-                          e @ pb[3] + 0.5 * b * b * pa[1] + b * pa[2] + pa[3]]
-        got, t = psi[m], m * self.grid
-        return [got[0], got[1] / t, got[2] / t ** 2, got[3] / t ** 3]
+                # psi_0(a) times all of psi(b) in one call, plus sum_i b^(k-i)/(k-i)! psi_i(a)
+                new = np.matmul(pa[0], pb)
+                tri = np.array([[1.0, 0.0, 0.0], [b, 1.0, 0.0], [0.5 * b * b, b, 1.0]])
+                new[1:] += tri.dot(pa[1:].reshape(3, -1)).reshape(pa[1:].shape)
+                psi[k] = new
+        return psi[m]
 
     def coefficients(self, h: float) -> _Coefficients:
         c = self._cache.get(h)
         if c is None:
-            c = self._cache[h] = _Coefficients(self.phi, h)
+            c = self._cache[h] = _Coefficients(self.psi(h), self.psi(0.5 * h), h)
         return c
 
     def rhs(self, z: np.ndarray) -> np.ndarray:
@@ -262,7 +277,7 @@ class ETD4:
     def remainder(self, z: np.ndarray) -> np.ndarray:
         """N(z) = F(z) - L z."""
         out = self.rhs(z)
-        out -= self.lin @ z
+        out -= self.lin.dot(z)
         return out
 
     def deviation(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -284,26 +299,25 @@ class ETD4:
         return pin.integrate(self.model, ref, z[self._tangent]), self.v_eq + z[:nv]
 
     def step(self, q: np.ndarray, v: np.ndarray, h: float, norm=None) -> tuple[np.ndarray, np.ndarray, float]:
-        """One ETDRK4 step of h s from (q, v): (q, v, norm(err, z0, z1)); without norm the ratio is
-        the 2-norm of err."""
+        """One ETDRK4 step of h s from (q, v): (q, v, norm(rows)) with rows = (z0, err, z1) stacked
+        (3, n); without norm the ratio is the 2-norm of err."""
         c = self.coefficients(h)
+        n = len(self.lin)
         z0 = self.deviation(q, v)
         n0 = self.remainder(z0)
-        e2z = c.e2 @ z0
-        a = e2z + c.q @ n0
+        e2z = c.e2.dot(z0)
+        a = e2z + c.q.dot(n0)
         na = self.remainder(a)
-        b = e2z + c.q @ na
-        nb = self.remainder(b)
-        cc = c.e2 @ a + c.q @ (2 * nb - n0)
-        nc = self.remainder(cc)
-        nm2 = na + nb
-        z1 = c.final @ np.concatenate((z0, n0, nm2, nc))
-        err = c.ferr @ (nm2 - n0 - nc)
+        nb = self.remainder(e2z + c.q.dot(na))
+        nc = self.remainder(c.stage_c.dot(np.concatenate((a, nb, n0))))
+        rows = np.empty(3 * n)  # (z0, err, z1), the norm's rows
+        rows[:n] = z0
+        np.dot(c.final, np.concatenate((z0, n0, na, nb, nc)), out=rows[n:])
+        z1 = rows[2 * n:]
         q1, v1 = self.state(q, z1, h)
-        # nm2: twice the midpoint value of the quadratic through the stages (d1, d2: on a dense call)
-        self._last = (q, h, z0, n0, nm2, nc)
+        self._last = (q, h, z0, n0, na, nb, nc)  # (d1, d2 of the stages' quadratic: on a dense call)
         self._march = None  # the dense output's last (tau, w) in this step
-        return q1, v1, (float(np.linalg.norm(err)) if norm is None else norm(err, z0, z1))
+        return q1, v1, (float(np.linalg.norm(rows[n:2 * n])) if norm is None else norm(rows.reshape(3, n)))
 
     def dense(self, tau: float) -> tuple[np.ndarray, np.ndarray]:
         """(q, v) at tau s into the last step (0 < tau <= h): the step's own quadrature at tau,
@@ -321,7 +335,8 @@ class ETD4:
         if self._march is not None and self._march[0] < tau:
             s, w = self._march
         else:  # from the step's start: w = (z, N, N', d2) at s = 0
-            z0, n0, nm2, nc = self._last[2:]
+            z0, n0, na, nb, nc = self._last[2:]
+            nm2 = na + nb  # twice the quadratic's value at the midpoint
             s, w = 0.0, np.concatenate((z0, n0, (-3 * n0 + 2 * nm2 - nc) / h, 2 * (n0 - nm2 + nc) / (h * h)))
         d = tau - s
         m = self._multiple(d)
@@ -329,15 +344,15 @@ class ETD4:
         march = self._dense.get(d)
         if march is None:  # w(s + d) = M(d) w(s): the quadrature's row, then N's Taylor rows (exact)
             n = len(self.lin)
-            p0, p1, p2, p3 = self.phi(d)
+            p0, p1, p2, p3 = self.psi(d)  # psi_k(d) = d^k phi_k(dL)
             march = np.zeros((4 * n, 4 * n))
-            march[:n] = np.hstack((p0, d * p1, d * d * p2, 2 * d ** 3 * p3))
+            march[:n] = np.hstack((p0, p1, p2, 2 * p3))
             ident = np.eye(n)
             march[n:2 * n, n:] = np.hstack((ident, d * ident, d * d * ident))
             march[2 * n:3 * n, 2 * n:] = np.hstack((ident, 2 * d * ident))
             march[3 * n:, 3 * n:] = ident
             self._dense[d] = march
-        w = march @ w
+        w = march.dot(w)
         self._march = (tau, w)
         z = w[:len(self.lin)]
         return self.state(q, z, tau)

@@ -113,6 +113,12 @@ SETTLED_BLOCKS = 40
 SETTLED_RTOL = 0.05
 
 
+def _mean(x: np.ndarray) -> float:
+    """x.mean() of a 1-D float array, bit for bit (the same pairwise sum, over n): without ndarray.mean's
+    Python wrapper, ~6 us a call here, and the fit takes a dozen means at every stop-rule check."""
+    return float(np.add.reduce(x)) / len(x)
+
+
 def _median(x: np.ndarray) -> float:
     """The median of a 1-D array (np.median's first call imports numpy.ma: 8 ms); a NaN sorts last, so
     unlike np.median it does not propagate (the callers' arrays are finite)."""
@@ -148,11 +154,11 @@ def amplitude_integral(t: np.ndarray, nutation: np.ndarray) -> np.ndarray:
 def _regress(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Least squares y = x beta: (beta, residuals)."""
     beta = np.linalg.lstsq(x, y, rcond=None)[0]
-    return beta, y - x @ beta
+    return beta, y - x.dot(beta)
 
 
 def _design(t: np.ndarray, s: np.ndarray, amplitude: bool) -> np.ndarray:
-    cols = [np.ones_like(t), t - t.mean()] + ([s - s.mean()] if amplitude else [])
+    cols = [np.ones_like(t), t - _mean(t)] + ([s - _mean(s)] if amplitude else [])
     return np.column_stack(cols)
 
 
@@ -164,16 +170,19 @@ def block_error(t: np.ndarray, s: np.ndarray, y: np.ndarray, amplitude: bool,
     p = 3 if amplitude else 2
     if nb < p + 4:
         return math.inf, nb
-    edges = np.linspace(t[0], t[-1], nb + 1)
-    idx = np.clip(np.searchsorted(edges, t, side="right") - 1, 0, nb - 1)
+    # np.linspace(t[0], t[-1], nb + 1) by its own arithmetic (its wrapper costs more than the arithmetic)
+    edges = np.arange(nb + 1.0) * ((float(t[-1]) - float(t[0])) / nb) + float(t[0])
+    edges[-1] = t[-1]
+    idx = np.searchsorted(edges, t, side="right") - 1  # >= 0: t[0] is the first edge
+    np.minimum(idx, nb - 1, out=idx)  # the last sample, on the last edge, ends the last block
     count = np.bincount(idx, minlength=nb)
     if np.any(count == 0):
         return math.inf, nb
     tb, yb = (np.bincount(idx, a, nb) / count for a in (t, y))
     if not amplitude:  # the straight line: its slope's standard error in closed form
         _, _, r = _line(tb, yb)
-        dt = tb - tb.mean()
-        return math.sqrt(float(r @ r) / (nb - p) / float(dt @ dt)), nb
+        dt = tb - _mean(tb)
+        return math.sqrt(float(r.dot(r)) / (nb - p) / float(dt.dot(dt))), nb
     x = _design(tb, np.bincount(idx, s, nb) / count, amplitude)
     _, r = _regress(x, yb)
     try:
@@ -271,10 +280,10 @@ def energy_deviation(history) -> np.ndarray | None:
 def _line(t: np.ndarray, y: np.ndarray) -> tuple[float, float, np.ndarray]:
     """y = intercept + rate t by least squares (centred for conditioning; closed form: the stopping
     rule fits at every check): (intercept at t = 0, rate, residuals)."""
-    tm, ym = float(t.mean()), float(y.mean())
+    tm, ym = _mean(t), _mean(y)
     dt = t - tm
-    sxx = float(dt @ dt)
-    rate = float(dt @ (y - ym)) / sxx if sxx > 0 else 0.0
+    sxx = float(dt.dot(dt))
+    rate = float(dt.dot(y - ym)) / sxx if sxx > 0 else 0.0
     return ym - rate * tm, rate, y - ym - rate * dt
 
 
@@ -331,7 +340,7 @@ def transient_error(t0: float, y0: float, t_start: float, t_end: float, rate: fl
     eps = eps0 * math.exp(-g * ((t_start if g > 0 else t_end) - t0))
     bound = eps * min(0.5 * abs(g), 1.0 / max(t_end - t_start, 1e-300))
     if times is not None and len(times) > 2:
-        dt = times - times.mean()
+        dt = times - _mean(times)
         weights = np.abs(dt) / float(dt @ dt)
         envelope = 0.5 * eps0 * np.exp(-g * (times - t0))
         bound = min(bound, float(weights @ envelope))
@@ -376,51 +385,130 @@ TONE_PADDING = 4
 
 def _with_tone(t: np.ndarray, y: np.ndarray, omega: float) -> tuple[float, np.ndarray]:
     """(residual sum of squares, coefficients (a, rate, c, s)) of y = a + rate (t - mean t) +
-    c cos(omega t) + s sin(omega t) by least squares."""
-    x = np.column_stack((np.ones_like(t), t - t.mean(), np.cos(omega * t), np.sin(omega * t)))
-    beta = np.linalg.lstsq(x, y, rcond=None)[0]
-    r = y - x @ beta
-    return float(r @ r), beta
+    c cos(omega t) + s sin(omega t) by least squares (:meth:`_ToneSearch.fit`)."""
+    return _ToneSearch(t, y).fit(omega)
 
 
 class _ToneSearch:
     """The residual sum of squares of line + tone as a function of omega, in closed form: the line is
     projected out of y once, and for the two tone columns only their Gram matrix and their products
     with the residual are needed (P the projection off the line, P r = r: c^T P c = c.c - (sum c)^2 / n
-    - (tc.c)^2 / sxx, c^T P r = c.r), leaving a 2 x 2 solve (the search evaluates it ~25 times per
+    - (tc.c)^2 / sxx, c^T P r = c.r), leaving a 2 x 2 solve (the search evaluates it ~10 times per
     fit; the stopping rule fits at every check)."""
 
     def __init__(self, t: np.ndarray, y: np.ndarray):
         self.t = t
-        tc = t - t.mean()
-        self.sxx = float(tc @ tc)
-        self.r = y - y.mean() - (float(tc @ y) / self.sxx) * tc
-        self.rr = float(self.r @ self.r)
+        self.tm, self.ym = _mean(t), _mean(y)
+        tc = t - self.tm
+        self.sxx = float(tc.dot(tc))
+        yc = y - self.ym  # centred first: tc.y would carry the mean times the rounding of sum(tc)
+        self.ty = float(tc.dot(yc))
+        self.r = yc - (self.ty / self.sxx) * tc
+        self.rr = float(self.r.dot(self.r))
         self.n = len(t)
-        self.basis = np.column_stack((np.ones_like(t), tc, self.r))  # (1, t - mean t, residual)
+        self.basis = np.array((np.ones_like(t), tc, self.r)).T  # (1, t - mean t, residual) as columns
         self.cs = np.empty((2, len(t)))  # the tone's (cos, sin) columns at the omega evaluated
         # the views and buffer every evaluation writes and reads, made once
         self.phase, self.cos, self.sin, self.cs_t = np.empty(len(t)), self.cs[0], self.cs[1], self.cs.T
 
-    def rss(self, omega: float) -> float:
+    def _gram(self, omega: float):
+        """(c.1, c.tc, c.r, s.1, s.tc, s.r, and the projected Gram matrix g11, g12, g22, its det)."""
         phase, cs = np.multiply(omega, self.t, out=self.phase), self.cs
         np.cos(phase, out=self.cos)
         np.sin(phase, out=self.sin)
-        (c1, ct, cr), (s1, st, sr) = (cs @ self.basis).tolist()
-        (cc, csd), (_, ss) = (cs @ self.cs_t).tolist()
+        (c1, ct, cr), (s1, st, sr) = cs.dot(self.basis).tolist()
+        (cc, csd), (_, ss) = cs.dot(self.cs_t).tolist()
         n, sxx = self.n, self.sxx
         g11 = cc - c1 * c1 / n - ct * ct / sxx
         g12 = csd - c1 * s1 / n - ct * st / sxx
         g22 = ss - s1 * s1 / n - st * st / sxx
-        det = g11 * g22 - g12 * g12
+        return c1, ct, cr, s1, st, sr, g11, g12, g22, g11 * g22 - g12 * g12
+
+    def rss(self, omega: float) -> float:
+        _, _, cr, _, _, sr, g11, g12, g22, det = self._gram(omega)
         if det <= 1e-12 * g11 * g22:
             return self.rr
         return self.rr - (g22 * cr * cr - 2 * g12 * cr * sr + g11 * sr * sr) / det
 
+    def fit(self, omega: float) -> tuple[float, np.ndarray]:
+        """(rss, (a, rate, c, s)) of the least-squares line + tone at omega: the tone's coefficients from
+        the 2 x 2 system on the line's residual, then the line of what they leave (Frisch-Waugh: the
+        same solution as the four-column least squares, to rounding; tested against np.linalg.lstsq)."""
+        c1, ct, cr, s1, st, sr, g11, g12, g22, det = self._gram(omega)
+        if det <= 1e-12 * g11 * g22:  # the tone is the line's own shape: the minimum-norm solution
+            x = np.column_stack((np.ones_like(self.t), self.t - self.tm, self.cos, self.sin))
+            y = self.r + (self.ty / self.sxx) * (self.t - self.tm) + self.ym
+            beta = np.linalg.lstsq(x, y, rcond=None)[0]
+            r = y - x.dot(beta)
+            return float(r.dot(r)), beta
+        c, s = (g22 * cr - g12 * sr) / det, (g11 * sr - g12 * cr) / det
+        rate = (self.ty - c * ct - s * st) / self.sxx
+        a = self.ym - (c * c1 + s * s1) / self.n
+        return max(self.rr - (c * cr + s * sr), 0.0), np.array((a, rate, c, s))
 
-#: Golden-section steps of the tone's frequency search: the bracket (two padded bins) shrinks to
-#: 0.618^TONE_STEPS of itself, 1e-5 of a bin.
-TONE_STEPS = 24
+
+#: The tone's frequency search (:func:`minimize_on`) stops when it has the minimum to this fraction of a
+#: padded bin (the golden-section search before it ran 24 steps: 1e-5 of a bin, in 26 evaluations;
+#: Brent's parabolic steps reach the same in about 10 on these smooth, one-bin-wide minima).
+TONE_XTOL = 1e-5
+#: :func:`minimize_on` returns its best point after this many steps at the latest (never reached on a
+#: smooth function: 60 golden-section steps alone shrink the interval by 1e-12).
+MINIMIZE_MAXITER = 100
+
+
+def minimize_on(f, lo: float, hi: float, xatol: float) -> float:
+    """x in [lo, hi] minimising f, to xatol: Brent's method, golden-section steps with parabolic ones
+    where they are safe (R. P. Brent, Algorithms for Minimization without Derivatives, 1973, ch. 5; the
+    form of SciPy's ``fminbound``, whose import alone costs ~1 s of start-up here)."""
+    golden = 0.5 * (3.0 - math.sqrt(5.0))
+    sqrt_eps = math.sqrt(2.2e-16)
+    a, b = lo, hi
+    x = w = v = a + golden * (b - a)
+    fx = fw = fv = f(x)
+    d = e = 0.0
+    for _ in range(MINIMIZE_MAXITER):
+        xm = 0.5 * (a + b)
+        tol1 = sqrt_eps * abs(x) + xatol / 3.0
+        tol2 = 2.0 * tol1
+        if abs(x - xm) <= tol2 - 0.5 * (b - a):
+            return x
+        parabolic = False
+        if abs(e) > tol1:  # a parabola through x, w, v
+            r = (x - w) * (fx - fv)
+            q = (x - v) * (fx - fw)
+            p = (x - v) * q - (x - w) * r
+            q = 2.0 * (q - r)
+            if q > 0.0:
+                p = -p
+            q = abs(q)
+            e_before, e = e, d
+            if abs(p) < abs(0.5 * q * e_before) and q * (a - x) < p < q * (b - x):
+                d = p / q
+                parabolic = True
+                u = x + d
+                if u - a < tol2 or b - u < tol2:
+                    d = tol1 if xm >= x else -tol1
+        if not parabolic:  # a golden-section step into the larger part
+            e = (a - x) if x >= xm else (b - x)
+            d = golden * e
+        u = x + (d if abs(d) >= tol1 else (tol1 if d >= 0 else -tol1))
+        fu = f(u)
+        if fu <= fx:
+            if u >= x:
+                a = x
+            else:
+                b = x
+            v, fv, w, fw, x, fx = w, fw, x, fx, u, fu
+        else:
+            if u < x:
+                a = u
+            else:
+                b = u
+            if fu <= fw or w == x:
+                v, fv, w, fw = w, fw, u, fu
+            elif fu <= fv or v == x or v == w:
+                v, fv = u, fu
+    return x
 
 
 @functools.lru_cache(maxsize=64)
@@ -435,8 +523,8 @@ def ripple_tone(t: np.ndarray, y: np.ndarray) -> tuple[float, float, float] | No
     """(omega rad/s, c, s): the sinusoid c cos(omega t) + s sin(omega t) that, fitted together with a
     line, leaves y's smallest residual, among frequencies the window holds TONE_MIN_PERIODS periods of
     and the samples resolve (below Nyquist); None for too short a window. Found as the peak of the
-    line residual's zero-padded, Hann-windowed spectrum, refined by golden-section search over one
-    padded bin either side. t must be evenly spaced (a run's samples)."""
+    line residual's zero-padded, Hann-windowed spectrum, refined by Brent's search (:func:`minimize_on`)
+    over one padded bin either side. t must be evenly spaced (a run's samples)."""
     n = len(t)
     span = float(t[-1] - t[0])
     if n < 16 or span <= 0:
@@ -453,20 +541,7 @@ def ripple_tone(t: np.ndarray, y: np.ndarray) -> tuple[float, float, float] | No
     k = int(np.flatnonzero(band)[np.argmax(spec[band])])
     # Python floats for the search's scalar arithmetic (the same IEEE doubles as numpy's scalars, faster)
     peak, bin_width = float(freqs[k]), float(freqs[1])
-    lo, hi = max(peak - bin_width, lowest), peak + bin_width
-    g = 0.5 * (math.sqrt(5.0) - 1.0)
-    m1, m2 = hi - g * (hi - lo), lo + g * (hi - lo)
-    f1, f2 = search.rss(m1), search.rss(m2)
-    for _ in range(TONE_STEPS):
-        if f1 < f2:
-            hi, m2, f2 = m2, m1, f1
-            m1 = hi - g * (hi - lo)
-            f1 = search.rss(m1)
-        else:
-            lo, m1, f1 = m1, m2, f2
-            m2 = lo + g * (hi - lo)
-            f2 = search.rss(m2)
-    omega = 0.5 * (lo + hi)
+    omega = minimize_on(search.rss, max(peak - bin_width, lowest), peak + bin_width, TONE_XTOL * bin_width)
     beta = _with_tone(t, y, omega)[1]
     return omega, float(beta[2]), float(beta[3])
 
@@ -519,12 +594,12 @@ def fit_energy(t: np.ndarray, q_dev: np.ndarray, nutation: np.ndarray, t_start: 
         parts += [block_error(ts, s, ys, True)[0], rate - small]
         allowance = 0.0
     else:
-        allowance = abs(AMPLITUDE_ALLOWANCE * float(np.mean(nut[sel] ** 2)) * rate)
+        allowance = abs(AMPLITUDE_ALLOWANCE * _mean(nut[sel] ** 2) * rate)
         parts.append(allowance)
     err = math.sqrt(sum(p * p for p in parts))
-    a0 = float(np.mean(np.log(theta))) - rate * float(ts.mean())
+    a0 = _mean(np.log(theta)) - rate * _mean(ts)
     return Fit(math.inf if rate == 0 else 1.0 / rate, math.exp(a0), float(t_start), float(t_end),
-               float(np.sqrt(np.mean(resid ** 2))), float(err / rate ** 2) if rate else math.inf, float(err),
+               math.sqrt(_mean(resid ** 2)), float(err / rate ** 2) if rate else math.inf, float(err),
                float(resid.max() - resid.min()), nb, amp, math.inf if small == 0 else 1.0 / small, "energy",
                tone[0] if tone else math.nan, allowance, integration, integration_noise)
 

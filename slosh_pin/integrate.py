@@ -110,12 +110,12 @@ class RKMK:
         k[0, :nv] = v
         k[0, nv:] = accel(q, v)
         for i in range(1, len(self.rows)):
-            du_dv = self.rows[i] @ k[:i]
+            du_dv = self.rows[i].dot(k[:i])
             u = du_dv[:nv]
             vi = v + du_dv[nv:]
             k[i, :nv] = dexpinv(model, q, u, vi)
             k[i, nv:] = accel(pin.integrate(model, q, u), vi)
-        step = self.hb @ k
+        step = self.hb.dot(k)
         return pin.integrate(model, q, step[:nv]), v + step[nv:]
 
 
@@ -145,13 +145,13 @@ class AdaptiveRKMK:
         k[0, :nv] = v
         k[0, nv:] = accel(q, v)
         for i in range(1, dop853.N_STAGES):
-            du_dv = h * (self.a[i] @ k[:i])
+            du_dv = h * self.a[i].dot(k[:i])
             u = du_dv[:nv]
             vi = v + du_dv[nv:]
             k[i, :nv] = dexpinv(model, q, u, vi)
             k[i, nv:] = accel(pin.integrate(model, q, u), vi)
-        step = h * (dop853.B @ k)
-        r5, r3 = norm(h * (dop853.E5 @ k)), norm(h * (dop853.E3 @ k))
+        step = h * dop853.B.dot(k)
+        r5, r3 = norm(h * dop853.E5.dot(k)), norm(h * dop853.E3.dot(k))
         den = r5 * r5 + 0.01 * r3 * r3
         ratio = r5 * r5 / np.sqrt(den) if den > 0 else 0.0
         return pin.integrate(model, q, step[:nv]), v + step[nv:], float(ratio)

@@ -540,12 +540,15 @@ class _Stops:
             self.bar.update_to(float(self.rec.t[i]))
 
 
-#: The recorder derives (and the stops judge) its samples in batches of at most this many rows: a
-#: batch's energies, momenta, angles and health checks come from a few array operations, where one
-#: sample at a time cost ~40 us of Python each. A stop is never late (rows past it are dropped, so a run
-#: that stops on its growth may have integrated up to this many samples more); a failed energy,
-#: momentum or quaternion check is reported as at its own step, up to this many samples later.
-FLUSH_ROWS = 32
+#: The recorder derives (and the stops judge) its samples in batches of at most this many rows, and at
+#: every stop-rule check: a batch's energies, momenta, angles and health checks come from a few array
+#: operations, where one sample at a time cost ~40 us of Python each (a batch costs ~0.3 ms plus ~8 us a
+#: row: measured on the off-axis slug stack of benchmarks/bench_stacks.py, whose default run is then
+#: judged in one batch at its first look, 40 samples, instead of three). A stop is never late (rows past
+#: it are dropped, so a run that stops on its growth may have integrated up to this many samples more);
+#: a failed energy, momentum or quaternion check is reported as at its own step, up to this many
+#: samples later.
+FLUSH_ROWS = 64
 
 
 def _run(step, clock, health, rec, q, v, stop_growth, stop, bar) -> float:
@@ -554,9 +557,9 @@ def _run(step, clock, health, rec, q, v, stop_growth, stop, bar) -> float:
     last sample kept."""
     q, v = q.copy(), v.copy()
     rec.record(0.0, q, v, 0, 0.0, 0.0, health.h)
+    # the start is judged with the first batch (its checks set the references: the first row judged
+    # first), not alone: a batch costs ~0.3 ms whatever its size, and nothing stops a run at its start
     stops = _Stops(rec, stop_growth, stop, bar)
-    if stops.judge(health):
-        return 0.0
     k = rejected = 0
     h_max = 0.0
     # a diverging state is reported by the health checks, not by numpy's overflow warnings
@@ -658,11 +661,11 @@ class _Recorder:
             theta, spring = np.zeros((b - a, 0, 3)), 0.0
         self.th[a:b] = theta
         self.e[a:b] = ke + spring
-        self.spin[a:b] = vs[:, 3:6] @ self.axis
+        self.spin[a:b] = vs[:, 3:6].dot(self.axis)
         self.nut[a:b] = nutation_angles(qs[:, 3:7], self.axis, self.h[a:b])
         om = vs[:, 6:] if self.packed else vs[:, self.iv]
         self.om[a:b] = om.reshape(b - a, pv.n, 3)
-        self.power[a:b] = (om * om) @ self.c
+        self.power[a:b] = (om * om).dot(self.c)
 
     def history(self, h: float) -> History:
         """The run's History (copies: the unused tail is freed); h: its (largest) step, s."""

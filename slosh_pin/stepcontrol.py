@@ -25,7 +25,7 @@ FLOOR = 1e-14
 def weighted_norm(x: np.ndarray, nv: int, w: float) -> float:
     """2-norm of a state-like vector whose first nv entries are rates and the rest angles/tangents:
     the tangents weighted by w rad/s so that both are in rad/s."""
-    return math.sqrt(float(x[:nv] @ x[:nv]) + w * w * float(x[nv:] @ x[nv:]))
+    return math.sqrt(float(x[:nv].dot(x[:nv])) + w * w * float(x[nv:].dot(x[nv:])))
 
 
 class Tolerance:
@@ -34,6 +34,7 @@ class Tolerance:
     def __init__(self, rtol: float, nv: int, w: float, v_scale: float, atol: float = 0.0):
         self.rtol, self.nv, self.w = float(rtol), nv, float(w)
         self.floor = (FLOOR + float(atol)) * max(float(v_scale), 1e-300)
+        self._weights: dict[int, np.ndarray] = {}  # state length -> of_deviations' weights
 
     def size(self, z: np.ndarray) -> float:
         return weighted_norm(z, self.nv, self.w)
@@ -41,12 +42,17 @@ class Tolerance:
     def ratio(self, err: np.ndarray, deviation: float) -> float:
         return self.size(err) / (self.rtol * deviation + self.floor)
 
-    def of_deviations(self, err: np.ndarray, z0: np.ndarray, z1: np.ndarray) -> float:
-        """The ratio against the larger deviation of a step's two ends (the exponential scheme's norm):
-        :meth:`ratio` of :meth:`size` written out (the step's hot path; the same arithmetic)."""
-        nv, ww = self.nv, self.w * self.w
-        e, a, b = (math.sqrt(float(x[:nv] @ x[:nv]) + ww * float(x[nv:] @ x[nv:])) for x in (err, z0, z1))
-        return e / (self.rtol * max(a, b) + self.floor)
+    def of_deviations(self, rows: np.ndarray) -> float:
+        """The ratio of err against the larger deviation of a step's two ends (the exponential scheme's
+        norm), from rows = (z0, err, z1) stacked (3, n): the three squared sizes as one product with the
+        weights (1 for the nv rates, w^2 for the tangents; the step's hot path, where three sizes cost
+        ~25 us of numpy calls). Equal to :meth:`ratio` of :meth:`size` to rounding."""
+        weights = self._weights.get(rows.shape[1])
+        if weights is None:
+            weights = self._weights[rows.shape[1]] = np.r_[np.ones(self.nv), np.full(rows.shape[1] - self.nv,
+                                                                                         self.w * self.w)]
+        a, e, b = (rows * rows).dot(weights).tolist()
+        return math.sqrt(e) / (self.rtol * math.sqrt(max(a, b)) + self.floor)
 
 
 class StepLadder:

@@ -104,10 +104,10 @@ def nutation_frequency(history: History) -> float:
     e1 /= np.linalg.norm(e1)
     e2 = np.array(cross3(ax, e1))
     om = history.v[:, 3:6]
-    phase = np.unwrap(np.arctan2(om @ e2, om @ e1))
+    phase = np.unwrap(np.arctan2(om.dot(e2), om.dot(e1)))
     n0 = len(phase) // 10
     t = history.t[n0:] - history.t[n0:].mean()
-    return float(abs(t @ phase[n0:]) / (t @ t))  # the least-squares slope (np.polyfit: 0.1 ms more)
+    return float(abs(t.dot(phase[n0:])) / t.dot(t))  # the least-squares slope (np.polyfit: 0.1 ms more)
 
 
 def time_constant(sm: SloshModel, rpm: float = 60.0, method: str = "linear", **sim_options) -> TimeConstant:

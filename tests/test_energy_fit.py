@@ -417,3 +417,74 @@ def test_the_transient_bound_covers_any_phase_and_is_tight_when_it_dies_early():
         worst = max(abs(np.polyfit(ts, 0.5 * eps0 * np.exp(-g * ts) * np.cos(w * ts + phi), 1)[0])
                     for w in (0.0, 0.05, 0.2, 1.0, 3.0) for phi in np.linspace(0, np.pi, 7))
         assert 0.3 * bound < worst <= bound * (1 + 1e-9)
+
+
+def test_the_tone_search_is_brents_minimum_in_fewer_evaluations():
+    """fit.minimize_on (Brent's method, which ripple_tone's search uses): on smooth one-bin minima
+    like the tone's it finds the minimum to its tolerance in about a third of the golden-section
+    evaluations it replaced (26 for 1e-5 of the interval), stays inside the interval, returns an end
+    when f is monotonic, and stops on a function that is not a number."""
+    from slosh_pin.fit import minimize_on
+    for x0, curvature in ((0.31234567, 1.0), (0.05, 30.0), (0.93, 1e-3)):
+        calls = []
+
+        def f(x):
+            calls.append(x)
+            return curvature * (x - x0) ** 2 * (1.0 + 0.3 * math.sin(3 * x)) + 2.0
+        x = minimize_on(f, 0.0, 1.0, 1e-5)
+        assert abs(x - x0) < 1e-5 and all(0.0 <= c <= 1.0 for c in calls) and len(calls) <= 14
+    assert minimize_on(lambda x: -x, 0.0, 1.0, 1e-6) > 1 - 1e-5
+    assert minimize_on(lambda x: x, 2.0, 3.0, 1e-6) < 2 + 1e-5
+    assert 0.0 <= minimize_on(lambda x: math.nan, 0.0, 1.0, 1e-6) <= 1.0
+
+
+def test_the_line_and_tone_fit_in_closed_form_is_the_least_squares_one():
+    """fit._with_tone (line + tone at a given frequency, by Frisch-Waugh on the line's residual) against
+    np.linalg.lstsq on the four columns, refined in extended precision: the same coefficients, with the
+    slope 100x closer to the exact one than lstsq's, also far from t = 0 (y centred before its product
+    with t: uncentred, the slope was off by 3e-9 at t = 1000 s)."""
+    from slosh_pin.fit import _with_tone
+    rng = np.random.default_rng(11)
+    worst, worst_lstsq = 0.0, 0.0
+    for _ in range(200):
+        n = int(rng.integers(16, 200))
+        t = np.arange(n) * 0.125 + rng.choice([0.0, 3.0, 100.0, 1000.0])
+        omega = rng.uniform(3 * 2 * math.pi / (t[-1] - t[0]), 0.9 * math.pi / 0.125)
+        y = (-20 + 3e-3 * t + rng.uniform(1e-6, 1e-2) * np.cos(omega * t + 1)
+             + rng.standard_normal(n) * 10 ** rng.uniform(-9, -4))
+        rss, beta = _with_tone(t, y, omega)
+        x = np.column_stack((np.ones_like(t), t - t.mean(), np.cos(omega * t), np.sin(omega * t)))
+        ref = np.linalg.lstsq(x, y, rcond=None)[0]
+        xl, yl, exact = x.astype(np.longdouble), y.astype(np.longdouble), ref.astype(np.longdouble)
+        for _ in range(3):  # iterative refinement with extended-precision residuals
+            fix = np.linalg.solve((xl.T @ xl).astype(float), (xl.T @ (yl - xl @ exact)).astype(float))
+            exact = exact + fix.astype(np.longdouble)
+        exact = exact.astype(float)
+        r = y - x @ exact
+        assert rss == pytest.approx(float(r @ r), rel=1e-6, abs=1e-14 * n)
+        np.testing.assert_allclose(beta[[0, 2, 3]], exact[[0, 2, 3]], rtol=0, atol=1e-12)
+        worst = max(worst, abs(beta[1] - exact[1]) / 3e-3)
+        worst_lstsq = max(worst_lstsq, abs(ref[1] - exact[1]) / 3e-3)
+    assert worst < 1e-12 and worst < worst_lstsq / 10
+
+
+def test_the_fits_means_and_block_edges_are_numpys_bit_for_bit():
+    """fit._mean and block_error's edges are written out to skip numpy's Python wrappers: the same
+    numbers as ndarray.mean and np.linspace, to the last bit."""
+    from slosh_pin.fit import _mean, block_error
+    rng = np.random.default_rng(5)
+    for n in (1, 2, 7, 27, 40, 129, 1000):
+        x = rng.standard_normal(n) * 10.0 ** rng.uniform(-6, 6)
+        assert _mean(x) == float(x.mean())
+    for _ in range(200):
+        n, t0 = int(rng.integers(24, 400)), rng.uniform(-50, 500)
+        t = t0 + np.arange(n) * rng.uniform(1e-3, 1.0)
+        y = rng.standard_normal(n)
+        nb = min(20, n // 4)
+        edges = np.linspace(t[0], t[-1], nb + 1)
+        idx = np.clip(np.searchsorted(edges, t, side="right") - 1, 0, nb - 1)
+        count = np.bincount(idx, minlength=nb)
+        tb, yb = (np.bincount(idx, a, nb) / count for a in (t, y))
+        dt = tb - tb.mean()
+        r = yb - yb.mean() - (dt @ (yb - yb.mean())) / (dt @ dt) * dt
+        assert block_error(t, t, y, False)[0] == pytest.approx(math.sqrt(r @ r / (nb - 2) / (dt @ dt)), rel=1e-12)

@@ -54,6 +54,54 @@ def test_phi_of_multiples_equals_its_own_exponential(triana_pendulum):
     assert len(calls) == 1
 
 
+def test_the_fused_step_is_the_etdrk4_formula(offaxis_like):
+    """ETD4.step folds the third stage, the new point and the error estimate into single products of
+    precomputed blocks; written out from phi_k(hL) and phi_k(hL/2) (Hochbruck & Ostermann 2010, section
+    2.3: a = e2 z0 + q N0, b = e2 z0 + q Na, c = e2 a + q (2 Nb - N0); z1 = p0 z0 + f1 N0 + f2 (Na + Nb) +
+    f3 Nc; err = h (p2 - 4 p3)(Na + Nb - N0 - Nc)) the same step to rounding, and the error ratio is
+    the weighted norm of that err against the larger end deviation."""
+    from slosh_pin.stepcontrol import Tolerance
+    sm, rpm = offaxis_like
+    spin = SteadySpin.from_rpm(sm, rpm)
+    lin, eq = spin.check_time_constant(), spin.equilibrium
+    q, v, _ = spin.mode_start(2.0)
+    etd = ETD4(sm.model, spin.dynamics.acceleration, eq.q, eq.v, deviation_matrix(lin.a, eq.v[:6]), grid=0.0625)
+    tol = Tolerance(1e-6, sm.model.nv, spin.w, float(np.linalg.norm(eq.v)))
+    for h in (0.125, 0.5, 2.0, 0.03):
+        p0, p1, p2, p3 = etd.phi(h)
+        e2, q1 = etd.phi(h / 2)[:2]
+        qh = 0.5 * h * q1
+        z0 = etd.deviation(q, v)
+        n0 = etd.remainder(z0)
+        a = e2 @ z0 + qh @ n0
+        na = etd.remainder(a)
+        nb = etd.remainder(e2 @ z0 + qh @ na)
+        nc = etd.remainder(e2 @ a + qh @ (2 * nb - n0))
+        z1 = p0 @ z0 + h * (p1 - 3 * p2 + 4 * p3) @ n0 + 2 * h * (p2 - 2 * p3) @ (na + nb) + h * (4 * p3 - p2) @ nc
+        err = h * (p2 - 4 * p3) @ (na + nb - n0 - nc)
+        q1_, v1_ = etd.state(q, z1, h)
+        got_q, got_v, ratio = etd.step(q, v, h, tol.of_deviations)
+        scale = np.abs(z1).max()
+        assert _distance(sm, (got_q, got_v), (q1_, v1_)) <= 1e-13 * max(scale, 1.0)
+        # err is a difference of nearly equal stage products: its rounding, relative to itself, is the
+        # stages' (1e-16) times that cancellation (measured 1e-11 here)
+        size = [tol.size(x) for x in (err, z0, z1)]
+        assert ratio == pytest.approx(size[0] / (tol.rtol * max(size[1:]) + tol.floor), rel=1e-8)
+        assert etd.step(q, v, h)[2] == pytest.approx(float(np.linalg.norm(err)), rel=1e-8)
+
+
+@pytest.fixture(scope="module")
+def offaxis_like(tmp_path_factory):
+    """A slug off the spin axis beside a damped pendulum (a deflected equilibrium: every block of L)."""
+    from slosh_pin.builder import Pendulum, Slug, core_for_totals, write_urdf
+    tanks = [Slug("slug_pivot", "slug", (0.55, 0.05, 0.9), 60.0, 1.0, 5.0),
+             Pendulum("p_pivot", "p", (-0.4, 0.1, 0.6), (-0.1, 0.0, -0.03), 30.0, (0.1,) * 3, (4.0,) * 3, (2.0,) * 3)]
+    path = tmp_path_factory.mktemp("fused") / "offaxis.urdf"
+    path.write_text(write_urdf("offaxis", core_for_totals("core", 1400.0, (0, 0, 0.7), (1050.0, 1000.0, 390.0), tanks),
+                               tanks))
+    return sp.load(str(path)), 60.0
+
+
 def test_dense_output_is_as_accurate_as_the_step(triana_pendulum):
     """ETD4.dense: at tau = h it is the step's end to round-off; inside the step its error (against
     a 1 ms reference) is within 3x the step's own local error (measured 0.9x at h = 0.2 s, 2.2x at
