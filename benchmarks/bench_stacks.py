@@ -20,7 +20,8 @@ slosh_pin's own accuracy, its two standard errors (energy fit of MuJoCo's state 
 within that bar at the duration and at twice it; RK4's bias at its largest step is 3e-4 on the off-axis
 slug, so it needs a smaller step there). That column has no target: it is only as strict as
 slosh_pin's bar, which is conservative on some kinds (the oblate one's +/- 0.055% against an actual
-4e-6), so it measures the bar as much as the speed. Ratios are medians of interleaved repeats in this run (the machine is shared).
+4e-6), so it measures the bar as much as the speed. Ratios are medians of interleaved repeats in this run (the machine is
+shared): as many rounds as fit in TIMING_BUDGET_S per kind, 3 to MAX_REPEATS.
 """
 from __future__ import annotations
 
@@ -51,6 +52,10 @@ TOL = 1e-3
 MJ_FIRST_S = 5.0
 MJ_STEPS = (0.032, 0.016, 0.008, 0.004, 0.002, 0.001, 0.0005, 0.00025)
 CM_Z = 0.7
+#: Each kind's interleaved timing rounds take about this long (s), at least 3 and at most MAX_REPEATS
+#: rounds (the fast kinds get 20-25: their medians are then steady to a few percent)
+TIMING_BUDGET_S = 4.0
+MAX_REPEATS = 25
 
 
 def _radial(i: int, n: int, mass: float, inertia: float, damping: float, stiffness: float = 5.0,
@@ -297,7 +302,12 @@ def _run(workdir, quick: bool) -> dict:
         if settled and settled != mj:
             calls["mujoco_settled"] = (lambda sm=sm, rpm=rpm, m=m, r=settled:
                                        _mj_tau(sm, rpm, m, r["dt_s"], r["duration_s"]))
-        timing = time_interleaved(calls, repeats)
+        if quick:
+            timing = time_interleaved(calls, repeats)
+        else:  # a warm-up round sizes the repeats: medians of 3 moved the ms-scale ratios by 30% run to run
+            warm = time_interleaved(calls, 1)
+            rnd = sum(v["median"] for v in warm.values())
+            timing = time_interleaved(calls, max(repeats, min(MAX_REPEATS, int(TIMING_BUDGET_S / rnd))))
         t_sp = timing["slosh_pin"]["median"]
         t_mj = timing["mujoco"]["median"] if mj else math.nan
         t_judged = timing["mujoco_judged"]["median"] if judged else math.nan
@@ -335,7 +345,10 @@ def _run(workdir, quick: bool) -> dict:
     settled = {k: v["ratio_settled_mujoco_over_slosh_pin"] for k, v in out.items()}
     accurate = {k: v["ratio_accurate_mujoco_over_slosh_pin"] for k, v in out.items()}
     targets = {"every simulated tau within 0.1% of linear": within,
-               "no slower than MuJoCo RK4 (told the answer) on every kind": all(r >= 1 for r in ratios.values()),
+               # a kind MuJoCo never brings within 0.1% (NaN: the products stack in 320 s) counts as met,
+               # as in the two targets below
+               "no slower than MuJoCo RK4 (told the answer) on every kind": all(r >= 1 for r in ratios.values()
+                                                                                if math.isfinite(r)),
                "no slower than MuJoCo RK4 (told, settled) on every kind": all(r >= 1 for r in settled.values()
                                                                               if math.isfinite(r)),
                "no slower than MuJoCo RK4 (same stop rule) on every kind": all(r >= 1 for r in judged.values()

@@ -84,6 +84,17 @@ def _taylor(kmax: int) -> tuple[list[float], np.ndarray]:
     return inv, coef
 
 
+@functools.lru_cache(maxsize=None)
+def _doubling(kmax: int) -> tuple[np.ndarray, np.ndarray]:
+    """(1/(k - j)! for j <= k, k, j = 1..kmax; 2^-k for k = 0..kmax as (kmax + 1, 1, 1)) of the doubling
+    phi_k(2B) = 2^-k (phi_0(B) phi_k(B) + sum_{j=1..k} phi_j(B) / (k - j)!), read-only."""
+    tri = np.array([[1.0 / math.factorial(k - j) if j <= k else 0.0 for j in range(1, kmax + 1)]
+                    for k in range(1, kmax + 1)])
+    halves = (0.5 ** np.arange(kmax + 1.0))[:, None, None]
+    tri.flags.writeable = halves.flags.writeable = False
+    return tri, halves
+
+
 def phi_functions(z: np.ndarray, kmax: int) -> list[np.ndarray]:
     """[phi_0(Z), ..., phi_kmax(Z)] for a square matrix Z: phi_0 = exp, phi_{k+1}(Z) = Z^-1 (phi_k - 1/k!).
 
@@ -112,11 +123,8 @@ def phi_functions(z: np.ndarray, kmax: int) -> list[np.ndarray]:
         for k in range(kmax - 1, -1, -1):
             phis.insert(0, b.dot(phis[0]) + inv[k] * ident)
         phis = np.array(phis)
-        if s:
-            # the doubling of all k at once: phi_0 times the stack, plus the lower-triangular sums
-            tri = np.array([[inv[k - j] if j <= k else 0.0 for j in range(1, kmax + 1)] for k in range(1, kmax + 1)])
-            halves = (0.5 ** np.arange(kmax + 1))[:, None, None]
-        for _ in range(s):
+        tri, halves = _doubling(kmax)
+        for _ in range(s):  # the doubling of all k at once: phi_0 times the stack, plus the triangular sums
             doubled = np.matmul(phis[0], phis)
             doubled[1:] += tri.dot(phis[1:].reshape(kmax, -1)).reshape(kmax, n, n)
             doubled *= halves
@@ -148,9 +156,10 @@ class _Coefficients:
         # the ten blocks as one product of scalars with the psi stack (where twenty numpy calls cost
         # ~70 us a size), laid out as the (2n, 5n) matrix
         a, b = 1.0 / h, 1.0 / (h * h)
-        ferr, f2 = (0.0, 0.0, a, -4.0 * b), (0.0, 0.0, 2.0 * a, -4.0 * b)
-        scalars = np.array([(0.0, 0.0, 0.0, 0.0), tuple(-x for x in ferr), ferr, ferr, tuple(-x for x in ferr),
-                            (1.0, 0.0, 0.0, 0.0), (0.0, 1.0, -3.0 * a, 4.0 * b), f2, f2, (0.0, 0.0, -a, 4.0 * b)])
+        scalars = np.array((0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -a, 4 * b, 0.0, 0.0, a, -4 * b, 0.0, 0.0, a, -4 * b,
+                            0.0, 0.0, -a, 4 * b,  # the err rows: 0, -ferr, ferr, ferr, -ferr
+                            1.0, 0.0, 0.0, 0.0, 0.0, 1.0, -3 * a, 4 * b, 0.0, 0.0, 2 * a, -4 * b,
+                            0.0, 0.0, 2 * a, -4 * b, 0.0, 0.0, -a, 4 * b)).reshape(10, 4)  # p0, f1, f2, f2, f3
         blocks = scalars.dot(psi_h.reshape(4, -1))  # (10, n n)
         self.final = blocks.reshape(2, 5, n, n).transpose(0, 2, 1, 3).reshape(2 * n, 5 * n)
 

@@ -76,10 +76,15 @@ def stack_axes(sm: SloshModel, q: np.ndarray | None = None, data: pin.Data | Non
     inertia = data.Ig.inertia.copy()
     com = data.com[0].copy()
     moments, axes = np.linalg.eigh(inertia)
-    spin_index = int(np.argmax(np.abs(axes[2, :])))
-    axes = axes * np.sign(axes[np.argmax(np.abs(axes), axis=0), range(3)])  # deterministic signs
-    if axes[2, spin_index] < 0:
-        axes[:, spin_index] *= -1
+    # deterministic signs: each axis with its largest entry positive, then the spin axis along +z (in
+    # plain floats: the equilibrium search takes ~45 of these per time constant, numpy's calls cost more
+    # than the 3 x 3 arithmetic)
+    cols = axes.T.tolist()
+    spin_index = max(range(3), key=lambda j: abs(cols[j][2]))  # (the first of equals, as np.argmax)
+    signs = [math.copysign(1.0, c[max(range(3), key=lambda i: abs(c[i]))]) for c in cols]
+    if cols[spin_index][2] * signs[spin_index] < 0:
+        signs[spin_index] = -signs[spin_index]
+    axes = axes * signs
     return StackAxes(float(data.Ig.mass), com, inertia, moments, axes, spin_index)
 
 
@@ -90,7 +95,7 @@ def steady_spin_velocity(sm: SloshModel, axes: StackAxes, *, w: float,
 
     Free-flyer velocity is in the root-link frame: omega, and the root origin's velocity -omega x com.
     """
-    omega = w * axes.spin + transverse_rate * axes.transverse
+    omega = w * axes.spin + transverse_rate * axes.transverse if transverse_rate else w * axes.spin
     v = np.zeros(sm.model.nv)
     v[ROOT_LINEAR] = cross3(axes.com, omega)
     v[ROOT_ANGULAR] = omega

@@ -49,6 +49,8 @@ class SpringLaw:
     def jacobian(self, rot: np.ndarray, k: np.ndarray) -> np.ndarray:
         """d torque / d u (N m/rad): exact at the neutral pose (-K), central differences on the group
         elsewhere."""
+        if not np.any(k):  # no spring (a slug): no torque at any pose, exactly what the differences give
+            return np.zeros((3, 3))
         if np.linalg.norm(pin.log3(rot)) < 1e-12:
             return -np.diag(k)
         out = np.empty((3, 3))
