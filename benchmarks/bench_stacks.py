@@ -344,11 +344,14 @@ def _run(workdir, quick: bool) -> dict:
     judged = {k: v["ratio_judged_mujoco_over_slosh_pin"] for k, v in out.items()}
     settled = {k: v["ratio_settled_mujoco_over_slosh_pin"] for k, v in out.items()}
     accurate = {k: v["ratio_accurate_mujoco_over_slosh_pin"] for k, v in out.items()}
+    # a kind MuJoCo never brings within 0.1% (NaN: the products stack in 320 s) counts as met, as in the
+    # settled and same-rule targets, and is named in the target (an independent review: unnamed, a kind
+    # MuJoCo fails would pass it unseen)
+    never = [k.split(",")[0] for k, r in ratios.items() if not math.isfinite(r)]
+    told = "no slower than MuJoCo RK4 (told the answer) on every kind" + (
+        f" (MuJoCo never within 0.1% on: {', '.join(never)})" if never else "")
     targets = {"every simulated tau within 0.1% of linear": within,
-               # a kind MuJoCo never brings within 0.1% (NaN: the products stack in 320 s) counts as met,
-               # as in the two targets below
-               "no slower than MuJoCo RK4 (told the answer) on every kind": all(r >= 1 for r in ratios.values()
-                                                                                if math.isfinite(r)),
+               told: all(r >= 1 for r in ratios.values() if math.isfinite(r)),
                "no slower than MuJoCo RK4 (told, settled) on every kind": all(r >= 1 for r in settled.values()
                                                                               if math.isfinite(r)),
                "no slower than MuJoCo RK4 (same stop rule) on every kind": all(r >= 1 for r in judged.values()

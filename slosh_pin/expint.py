@@ -130,7 +130,6 @@ def phi_functions(z: np.ndarray, kmax: int) -> list[np.ndarray]:
             doubled *= halves
             phis = doubled
     return list(phis)
-    return phis
 
 
 def _scaled(phis: list[np.ndarray], t: float) -> np.ndarray:

@@ -451,6 +451,10 @@ class _ToneSearch:
 #: padded bin (the golden-section search before it ran 24 steps: 1e-5 of a bin, in 26 evaluations;
 #: Brent's parabolic steps reach the same in about 10 on these smooth, one-bin-wide minima).
 TONE_XTOL = 1e-5
+#: :func:`minimize_on`'s relative floor on its step (a few ulps of x, so that two trial points stay
+#: distinct): fminbound's sqrt(eps) stopped the tone at 6e-5 of a bin on long windows, where omega is
+#: thousands of bins (an independent review; the tone's residual resolves far finer steps than that).
+MINIMIZE_RELATIVE = 1e-15
 #: :func:`minimize_on` returns its best point after this many steps at the latest (never reached on a
 #: smooth function: 60 golden-section steps alone shrink the interval by 1e-12).
 MINIMIZE_MAXITER = 100
@@ -459,16 +463,16 @@ MINIMIZE_MAXITER = 100
 def minimize_on(f, lo: float, hi: float, xatol: float) -> float:
     """x in [lo, hi] minimising f, to xatol: Brent's method, golden-section steps with parabolic ones
     where they are safe (R. P. Brent, Algorithms for Minimization without Derivatives, 1973, ch. 5; the
-    form of SciPy's ``fminbound``, whose import alone costs ~1 s of start-up here)."""
+    form of SciPy's ``fminbound``, whose import alone costs ~1 s of start-up here), with its relative
+    term at MINIMIZE_RELATIVE instead of sqrt(eps)."""
     golden = 0.5 * (3.0 - math.sqrt(5.0))
-    sqrt_eps = math.sqrt(2.2e-16)
     a, b = lo, hi
     x = w = v = a + golden * (b - a)
     fx = fw = fv = f(x)
     d = e = 0.0
     for _ in range(MINIMIZE_MAXITER):
         xm = 0.5 * (a + b)
-        tol1 = sqrt_eps * abs(x) + xatol / 3.0
+        tol1 = MINIMIZE_RELATIVE * abs(x) + xatol / 3.0
         tol2 = 2.0 * tol1
         if abs(x - xm) <= tol2 - 0.5 * (b - a):
             return x

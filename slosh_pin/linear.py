@@ -76,7 +76,7 @@ class LinearResult:
         rate = 1.0 / self.tau_s if self.tau_s else math.inf
         return float(self.eigenvalue_error[self.mode] / rate ** 2) if rate else math.inf
 
-    @property
+    @functools.cached_property  # (asked three times per time constant; the result is fixed with the matrix)
     def unstable_modes(self) -> np.ndarray:
         """Indices of the growing modes other than the nutation (and its conjugate) and the zero modes
         of symmetry directions (|lambda| <= ZERO_RTOL w): Re(lambda) > min(UNSTABLE_RTOL w,
@@ -94,7 +94,7 @@ class LinearResult:
         """Largest |lambda| (1/s): sets the integrator's step."""
         return float(np.abs(self.eigenvalues).max())
 
-    @property
+    @functools.cached_property
     def slowest_decay(self) -> float:
         """Smallest decay rate -Re(lambda) (1/s) of the damped modes other than the nutation (inf when
         there is none): how long a start-up transient can last. Modes with Re(lambda) within rounding of

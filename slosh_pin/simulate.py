@@ -575,7 +575,8 @@ def _run(step, clock, health, rec, q, v, stop_growth, stop, bar) -> float:
             except (RuntimeError, ValueError, ArithmeticError, np.linalg.LinAlgError) as e:
                 if stops.judge(health):  # an earlier sample stops the run (or fails its checks) first
                     break
-                health.t = clock.t + h
+                # (the judge of a first batch moved t and h to the start's: this failure is the step's)
+                health.t, health.h = clock.t + h, h
                 raise health.fail(k + 1, f"the integrator step failed ({type(e).__name__}: {e})", q) from None
             finite = np.isfinite(q1).all() and np.isfinite(v1).all()
             if not clock.judge(j, ratio if finite else math.inf):
@@ -599,7 +600,11 @@ def _run(step, clock, health, rec, q, v, stop_growth, stop, bar) -> float:
             if k > MAX_STEPS:
                 if stops.judge(health):
                     break
+                health.t, health.h = clock.t, h
                 raise health.fail(k, f"more than MAX_STEPS = {MAX_STEPS:.0e} steps", q)
+    # a run of no step at all (a duration below half its first step: the clock ends at once) still
+    # derives and checks its start (an independent review: its history came back as uninitialised memory)
+    stops.judge(health)
     return float(rec.hmax[rec.count - 1])
 
 

@@ -488,3 +488,35 @@ def test_the_fits_means_and_block_edges_are_numpys_bit_for_bit():
         dt = tb - tb.mean()
         r = yb - yb.mean() - (dt @ (yb - yb.mean())) / (dt @ dt) * dt
         assert block_error(t, t, y, False)[0] == pytest.approx(math.sqrt(r @ r / (nb - 2) / (dt @ dt)), rel=1e-12)
+
+
+def test_the_tone_is_found_to_its_tolerance_on_long_windows():
+    """ripple_tone's frequency against an 80-step golden-section reference on the same residual, for
+    windows of 64 to 6,000 samples (omega up to thousands of padded bins): within fit.TONE_XTOL of a
+    bin (an independent review: with fminbound's sqrt(eps) relative floor, 6e-5 of a bin on long
+    windows)."""
+    from slosh_pin.fit import TONE_PADDING, TONE_XTOL, _ToneSearch, ripple_tone
+    rng = np.random.default_rng(3)
+    worst = 0.0
+    for _ in range(60):
+        dt, n = 0.125, int(rng.integers(64, 6000))
+        t = rng.choice([0.0, 50.0, 1000.0, 5000.0]) + np.arange(n) * dt
+        omega = rng.uniform(3 * 2 * math.pi / (n * dt) * 1.5, 0.9 * math.pi / dt)
+        y = 1 + 1e-3 * t + 1e-4 * np.cos(omega * t + 1) + 1e-7 * rng.standard_normal(n)
+        found = ripple_tone(t, y)[0]
+        rss, bin_width = _ToneSearch(t, y).rss, 2 * math.pi / (TONE_PADDING * n * dt)
+        g = 0.5 * (math.sqrt(5) - 1)
+        lo, hi = found - bin_width, found + bin_width
+        m1, m2 = hi - g * (hi - lo), lo + g * (hi - lo)
+        f1, f2 = rss(m1), rss(m2)
+        for _ in range(80):
+            if f1 < f2:
+                hi, m2, f2 = m2, m1, f1
+                m1 = hi - g * (hi - lo)
+                f1 = rss(m1)
+            else:
+                lo, m1, f1 = m1, m2, f2
+                m2 = lo + g * (hi - lo)
+                f2 = rss(m2)
+        worst = max(worst, abs(found - 0.5 * (lo + hi)) / bin_width)
+    assert worst < TONE_XTOL

@@ -121,3 +121,38 @@ def test_a_stop_rule_is_first_asked_after_the_first_step(triana_slug):
     stop.min_samples = 1
     h = sp.simulate(triana_slug, 60.0, duration=50.0, stop=stop)
     assert len(h.t) == 2 and h.dt > 0
+
+
+@pytest.mark.parametrize("options", [dict(dt=1e-2, integrator="rk8"), dict(rtol=1e-6, integrator="etd4")])
+def test_a_run_of_no_step_still_records_its_start(triana_pendulum, options):
+    """A duration below half the first step ends the clock at once: the start is the whole history, and
+    its energy, momentum and nutation are the start state's own (an independent review: with the start
+    judged only with a first batch, they came back as uninitialised memory)."""
+    h = sp.simulate(triana_pendulum, 60.0, duration=1e-12, nutation_deg=1.0, **options)
+    dyn = Dynamics(triana_pendulum)
+    assert len(h.t) == 1
+    assert h.energy[0] == pytest.approx(dyn.energy(h.q[0], h.v[0]), rel=1e-14)
+    np.testing.assert_allclose(h.momentum[0], dyn.momentum(h.q[0], h.v[0])[1], rtol=1e-14, atol=1e-12)
+    assert h.nutation[0] == pytest.approx(np.radians(1.0), rel=1e-6)
+
+
+@pytest.mark.parametrize("integrator, cls", [("rk8", "AdaptiveRKMK"), ("etd4", "ETD4")])
+@pytest.mark.parametrize("failing", [1, 5])
+def test_a_step_failing_before_the_first_batch_reports_its_own_step(monkeypatch, triana_pendulum, integrator,
+                                                                    cls, failing):
+    """An error-controlled step that raises before any batch was judged is reported with the step it
+    was (its size, its end time), not the start's first guess, which the first batch's judge sets on its
+    way (an independent review: "dt = 0.0272864 s", a step the run never took)."""
+    from slosh_pin import expint, integrate
+    owner = getattr(integrate if cls == "AdaptiveRKMK" else expint, cls)
+    real, taken = owner.step, []
+
+    def step(self, q, v, h, *args, **kwargs):
+        taken.append(h)
+        if len(taken) == failing:
+            raise RuntimeError("forced")
+        return real(self, q, v, h, *args, **kwargs)
+    monkeypatch.setattr(owner, "step", step)
+    with pytest.raises(sp.SloshModelError) as e:
+        sp.simulate(triana_pendulum, 60.0, duration=200.0, integrator=integrator, rtol=1e-6)
+    assert f"dt = {taken[-1]:.6g} s" in str(e.value) and "RuntimeError: forced" in str(e.value)
