@@ -397,7 +397,7 @@ class _ToneSearch:
     fit; the stopping rule fits at every check)."""
 
     def __init__(self, t: np.ndarray, y: np.ndarray):
-        self.t = t
+        self.t, self.y = t, y
         self.tm, self.ym = _mean(t), _mean(y)
         tc = t - self.tm
         self.sxx = float(tc.dot(tc))
@@ -437,9 +437,8 @@ class _ToneSearch:
         c1, ct, cr, s1, st, sr, g11, g12, g22, det = self._gram(omega)
         if det <= 1e-12 * g11 * g22:  # the tone is the line's own shape: the minimum-norm solution
             x = np.column_stack((np.ones_like(self.t), self.t - self.tm, self.cos, self.sin))
-            y = self.r + (self.ty / self.sxx) * (self.t - self.tm) + self.ym
-            beta = np.linalg.lstsq(x, y, rcond=None)[0]
-            r = y - x.dot(beta)
+            beta = np.linalg.lstsq(x, self.y, rcond=None)[0]
+            r = self.y - x.dot(beta)
             return float(r.dot(r)), beta
         c, s = (g22 * cr - g12 * sr) / det, (g11 * sr - g12 * cr) / det
         rate = (self.ty - c * ct - s * st) / self.sxx
@@ -546,7 +545,7 @@ def ripple_tone(t: np.ndarray, y: np.ndarray) -> tuple[float, float, float] | No
     # Python floats for the search's scalar arithmetic (the same IEEE doubles as numpy's scalars, faster)
     peak, bin_width = float(freqs[k]), float(freqs[1])
     omega = minimize_on(search.rss, max(peak - bin_width, lowest), peak + bin_width, TONE_XTOL * bin_width)
-    beta = _with_tone(t, y, omega)[1]
+    beta = search.fit(omega)[1]
     return omega, float(beta[2]), float(beta[3])
 
 

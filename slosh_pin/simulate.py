@@ -139,7 +139,8 @@ class _Health:
                       "stiffness, or start closer to rest)" if why else "")
 
     def finite(self, k: int, q: np.ndarray, v: np.ndarray, q_before: np.ndarray | None = None) -> None:
-        """Every step (a few microseconds against a step's ~0.3 ms): the state is finite."""
+        """The state is finite, or SloshModelError naming the parts that are not (the loop calls it for a
+        step whose state failed its own finiteness test)."""
         if not (np.isfinite(q).all() and np.isfinite(v).all()):
             bad = [name for name, iq, iv in self.parts
                    if not (np.isfinite(q[iq]).all() and np.isfinite(v[iv]).all())]
@@ -588,7 +589,8 @@ def _run(step, clock, health, rec, q, v, stop_growth, stop, bar) -> float:
             if not finite and stops.judge(health):  # as above
                 break
             health.t, health.h = clock.t, h
-            health.finite(k, q, v, q_before)
+            if not finite:  # (the test above: not again on every step)
+                health.finite(k, q, v, q_before)  # raises, naming the parts that are not finite
             inside = clock.inside(h)
             if inside:
                 for tau, t in inside:  # outputs, never integrated on from: no health check of their own
