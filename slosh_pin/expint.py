@@ -298,13 +298,8 @@ class ETD4:
 
     def state(self, q: np.ndarray, z: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
         """(q, v) of z at the end of a step of h s that started at base pose q[:7]."""
-        nv = self.nv
-        drift = self._drift.get(h)
-        if drift is None:
-            drift = self._drift[h] = np.zeros(nv)
-            drift[:6] = h * self.xi
-        ref = pin.integrate(self.model, np.concatenate((q[:7], self.q_eq[7:])), drift)
-        return pin.integrate(self.model, ref, z[self._tangent]), self.v_eq + z[:nv]
+        ref = pin.integrate(self.model, np.concatenate((q[:7], self.q_eq[7:])), self._drift_of(h))
+        return pin.integrate(self.model, ref, z[self._tangent]), self.v_eq + z[:self.nv]
 
     def step(self, q: np.ndarray, v: np.ndarray, h: float, norm=None) -> tuple[np.ndarray, np.ndarray, float]:
         """One ETDRK4 step of h s from (q, v): (q, v, norm(rows)) with rows = (z0, err, z1) stacked
@@ -326,6 +321,55 @@ class ETD4:
         self._last = (q, h, z0, n0, na, nb, nc)  # (d1, d2 of the stages' quadratic: on a dense call)
         self._march = None  # the dense output's last (tau, w) in this step
         return q1, v1, (float(np.linalg.norm(rows[n:2 * n])) if norm is None else norm(rows.reshape(3, n)))
+
+    def dense_many(self, taus) -> list[tuple[np.ndarray, np.ndarray]]:
+        """:meth:`dense` at every offset of ``taus`` (s) into the last step, in one loop when they are d,
+        2 d, .. (the samples inside a step: slosh_pin.stepcontrol.StepLadder.inside): the same march
+        w <- M(d) w from the step's start, with the step's start pose and M(d) looked up once (the same
+        arithmetic as :meth:`dense` called at each, so the same numbers: tests/test_long_steps.py).
+        Other offsets: :meth:`dense` at each. (Stacking the rows of M(d)^i into one product per step
+        costs O(count n^3) per step size: slower on the stacks measured.)"""
+        taus = tuple(taus)
+        d = taus[0] if taus else 0.0
+        if not taus or any(abs(t - (i + 1) * d) > 1e-12 * t for i, t in enumerate(taus)):
+            return [self.dense(t) for t in taus]
+        q, h, z0, n0, na, nb, nc = self._last
+        nm2 = na + nb  # twice the quadratic's value at the midpoint (as dense)
+        w = np.concatenate((z0, n0, (-3 * n0 + 2 * nm2 - nc) / h, 2 * (n0 - nm2 + nc) / (h * h)))
+        m = self._multiple(d)
+        march = self._march_matrix(m * self.grid if m else d)
+        base = np.concatenate((q[:7], self.q_eq[7:]))  # the step's start pose, the joints at q_eq
+        n, nv, v_eq, tangent, model = len(self.lin), self.nv, self.v_eq, self._tangent, self.model
+        out = []
+        for tau in taus:
+            w = march.dot(w)
+            ref = pin.integrate(model, base, self._drift_of(tau))
+            out.append((pin.integrate(model, ref, w[:n][tangent]), v_eq + w[:nv]))
+        self._march = (taus[-1], w)
+        return out
+
+    def _drift_of(self, h: float) -> np.ndarray:
+        """The tangent (h xi, 0) of steady spin's drift over h s (cached)."""
+        drift = self._drift.get(h)
+        if drift is None:
+            drift = self._drift[h] = np.zeros(self.nv)
+            drift[:6] = h * self.xi
+        return drift
+
+    def _march_matrix(self, d: float) -> np.ndarray:
+        """M(d): w(s + d) = M(d) w(s), w = (z, N, N', d2) (:meth:`dense`), cached per d."""
+        march = self._dense.get(d)
+        if march is None:  # the quadrature's row, then N's Taylor rows (exact)
+            n = len(self.lin)
+            p0, p1, p2, p3 = self.psi(d)  # psi_k(d) = d^k phi_k(dL)
+            march = np.zeros((4 * n, 4 * n))
+            march[:n] = np.hstack((p0, p1, p2, 2 * p3))
+            ident = np.eye(n)
+            march[n:2 * n, n:] = np.hstack((ident, d * ident, d * d * ident))
+            march[2 * n:3 * n, 2 * n:] = np.hstack((ident, 2 * d * ident))
+            march[3 * n:, 3 * n:] = ident
+            self._dense[d] = march
+        return march
 
     def dense(self, tau: float) -> tuple[np.ndarray, np.ndarray]:
         """(q, v) at tau s into the last step (0 < tau <= h): the step's own quadrature at tau,
@@ -349,18 +393,7 @@ class ETD4:
         d = tau - s
         m = self._multiple(d)
         d = m * self.grid if m else d  # one cache entry per multiple, whatever the rounding of tau - s
-        march = self._dense.get(d)
-        if march is None:  # w(s + d) = M(d) w(s): the quadrature's row, then N's Taylor rows (exact)
-            n = len(self.lin)
-            p0, p1, p2, p3 = self.psi(d)  # psi_k(d) = d^k phi_k(dL)
-            march = np.zeros((4 * n, 4 * n))
-            march[:n] = np.hstack((p0, p1, p2, 2 * p3))
-            ident = np.eye(n)
-            march[n:2 * n, n:] = np.hstack((ident, d * ident, d * d * ident))
-            march[2 * n:3 * n, 2 * n:] = np.hstack((ident, 2 * d * ident))
-            march[3 * n:, 3 * n:] = ident
-            self._dense[d] = march
-        w = march.dot(w)
+        w = self._march_matrix(d).dot(w)
         self._march = (tau, w)
         z = w[:len(self.lin)]
         return self.state(q, z, tau)

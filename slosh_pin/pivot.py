@@ -58,19 +58,19 @@ class Pivots:
 
 
 def pivots_of(sm: SloshModel) -> Pivots:
-    """The :class:`Pivots` of a model's slosh joints."""
-    iq = np.array([j.idx_q for j in sm.slosh], dtype=int)
-    iv = np.array([j.idx_v for j in sm.slosh], dtype=int)
-    k = np.array([j.stiffness for j in sm.slosh], dtype=float).reshape(-1, 3)
-    c = np.array([j.damping for j in sm.slosh], dtype=float).reshape(-1, 3)
+    """The :class:`Pivots` of a model's slosh joints (from plain floats first: one array per field,
+    each made once; every time constant builds one)."""
+    scalars = tuple((int(j.idx_q), int(j.idx_v), tuple(map(float, j.stiffness)),
+                     tuple(map(float, j.damping))) for j in sm.slosh)
+    n = len(scalars)
     laws = tuple(SPRING_LAWS[j.spring] for j in sm.slosh)
-    scalars = tuple((int(a), int(b), tuple(map(float, ka)), tuple(map(float, ca)))
-                    for a, b, ka, ca in zip(iq, iv, k, c))
-    return Pivots(iq, iv, k, c, (iq[:, None] + np.arange(4)).reshape(-1, 4),
-                  (iv[:, None] + np.arange(3)).reshape(-1, 3), laws, all(law.fast for law in laws),
-                  [int(i) for i in iv] == list(range(6, 6 + 3 * len(iv), 3)), scalars,
-                  np.array([(a, b, *ka, *ca, 0.0 if ka == UNSPRUNG else 1.0) for a, b, ka, ca in scalars],
-                           float).reshape(-1, 9))
+    iq = np.array([a for a, _, _, _ in scalars], dtype=int)
+    iv = np.array([b for _, b, _, _ in scalars], dtype=int)
+    table = np.array([(a, b, *ka, *ca, 0.0 if ka == UNSPRUNG else 1.0) for a, b, ka, ca in scalars],
+                     float).reshape(n, 9)
+    return Pivots(iq, iv, table[:, 2:5].copy(), table[:, 5:8].copy(), (iq[:, None] + np.arange(4)).reshape(n, 4),
+                  (iv[:, None] + np.arange(3)).reshape(n, 3), laws, all(law.fast for law in laws),
+                  [b for _, b, _, _ in scalars] == list(range(6, 6 + 3 * n, 3)), scalars, table)
 
 
 #: The stiffness of a joint without a spring (N m/rad per axis), as the plain-float path stores it.
@@ -175,7 +175,13 @@ def pivot_jacobians(pv: Pivots, q: np.ndarray, nv: int) -> tuple[np.ndarray, np.
     """
     dq = np.zeros((nv, nv))
     dv = np.zeros((nv, nv))
-    for iq, iv, k, c, law in zip(pv.idx_q, pv.idx_v, pv.stiffness, pv.damping, pv.laws):
+    qs = q.tolist()
+    for (iq, iv, ks, _), k, c, law in zip(pv.scalars, pv.stiffness, pv.damping, pv.laws):
         dv[iv:iv + 3, iv:iv + 3] = -np.diag(c)
+        if ks == UNSPRUNG:  # no spring: no torque at any pose (what law.jacobian returns)
+            continue
+        if qs[iq] == qs[iq + 1] == qs[iq + 2] == 0.0:  # exactly the neutral pose: law.jacobian's -K
+            dq[iv:iv + 3, iv:iv + 3] = -np.diag(k)
+            continue
         dq[iv:iv + 3, iv:iv + 3] = law.jacobian(joint_rotation(q, iq), k)
     return dq, dv

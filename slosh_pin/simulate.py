@@ -47,9 +47,11 @@ DEFAULT_RTOL = 1e-4
 ATOL_FRACTION = 1e-4
 
 #: etd4's largest step: 2^ETD_HIGHEST sample intervals (two spins at the default 8 samples per spin);
-#: the samples inside a longer step come from its dense output (ETD4.dense), so the history keeps
-#: its sample rate whatever the step. Time-constant runs reach it on most stacks; at 4 spins the dense
-#: samples (order 3 inside the step) added ripple to the fit of a products-of-inertia stack (measured).
+#: the samples inside a longer step come from its dense output (ETD4.dense_many), so the history keeps
+#: its sample rate whatever the step. Few time-constant runs reach it: on 300 random stacks (session 11)
+#: 3 took two-spin steps (25 steps, 21 of them one long run) and 3 tried one and had it rejected; the
+#: rest climb to one spin at most. At 4 spins the dense samples (order 3 inside the step) added ripple to
+#: the fit of a products-of-inertia stack (measured).
 ETD_HIGHEST = 4
 
 
@@ -425,7 +427,7 @@ def _stepper(spin: SteadySpin, name, lin, eq, dt, rtol, duration, sample):
         # some longer steps (measured: 0.78 at a one-spin step whose actual error was 7x the tolerance, on
         # an off-axis slug stack), and a run started at the top rung settled on one (2x faster, less right)
         clock.start(sample)
-        return _Scheme(lambda q, v, h: etd.step(q, v, h, tol.of_deviations), etd.dense), clock, sample
+        return _Scheme(lambda q, v, h: etd.step(q, v, h, tol.of_deviations), etd.dense_many), clock, sample
     rk = AdaptiveRKMK(model, dyn.acceleration, LieChart(model))
     # rk8 steps stay within one sample interval: longer DOP853 steps pass its embedded estimate yet drift
     # Q by up to 5e-4 of 1/tau (fit.integration_error measures it), which the stop rule would then wait on
@@ -442,8 +444,8 @@ def _stepper(spin: SteadySpin, name, lin, eq, dt, rtol, duration, sample):
 
 
 class _Scheme:
-    """A run's step ``(q, v, h) -> (q, v, error ratio)`` and its dense output ``dense(tau) -> (q, v)``
-    at tau s into the last step taken (None: steps never span a sample)."""
+    """A run's step ``(q, v, h) -> (q, v, error ratio)`` and its dense output ``dense(taus) -> [(q, v)]``
+    at the offsets taus s into the last step taken (None: steps never span a sample)."""
 
     def __init__(self, step, dense=None):
         self.step, self.dense = step, dense
@@ -592,9 +594,9 @@ def _run(step, clock, health, rec, q, v, stop_growth, stop, bar) -> float:
             if not finite:  # (the test above: not again on every step)
                 health.finite(k, q, v, q_before)  # raises, naming the parts that are not finite
             inside = clock.inside(h)
-            if inside:
-                for tau, t in inside:  # outputs, never integrated on from: no health check of their own
-                    rec.record(t, *step.dense(tau), -1, clock.t, h_max, h)
+            if inside:  # outputs, never integrated on from: no health check of their own
+                for (_, t), (qd, vd) in zip(inside, step.dense([tau for tau, _ in inside])):
+                    rec.record(t, qd, vd, -1, clock.t, h_max, h)
             if clock.at_sample or clock.done:
                 rec.record(clock.t, q, v, k, clock.t, h_max, h)
             if (stops.due() or clock.done) and stops.judge(health):

@@ -334,3 +334,28 @@ def test_the_history_says_how_the_run_started(triana_pendulum, tmp_path):
     x[:nv] += 0.03 * np.linalg.norm(x) * spin.equilibrium.v / np.linalg.norm(spin.equilibrium.v)
     assert spin.mode_start(0.05)[2] == "rate"
     assert SIM.simulate_spin(spin, nutation_deg=0.05, duration=2.0, start="mode").start == "rate"
+
+
+def test_dense_many_is_the_march(triana_pendulum):
+    """dense_many (one loop over a step's samples) gives what dense called at each offset gives, bit for
+    bit, on a 16-sample step from a kicked 5 deg state; offsets that are not d, 2d, .. fall back to
+    dense at each."""
+    sm = triana_pendulum
+    etd, eq = _etd(sm, 60.0, grid=0.0625 / 2)
+    q0, v0 = eq.initial_state(sm, 5.0)
+    v0 = v0.copy()
+    v0[6:9] += [0.3, -0.2, 0.5]
+    etd.step(q0, v0, 1.0)
+    taus = [0.0625 * k for k in range(1, 16)]
+    many = etd.dense_many(taus)
+    etd._march = None  # (dense marches from the last call: start again from the step's start)
+    one = [etd.dense(t) for t in taus]
+    assert len(many) == len(taus)
+    assert all(np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1]) for a, b in zip(many, one))
+    uneven = [0.05, 0.3, 0.31]
+    etd._march = None
+    got = etd.dense_many(uneven)
+    etd._march = None
+    want = [etd.dense(t) for t in uneven]
+    assert all(np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1]) for a, b in zip(got, want))
+    assert etd.dense_many([]) == []

@@ -18,6 +18,7 @@ import pytest
 import slosh_pin as sp
 from slosh_pin.pivot import pivot_jacobians, pivot_torque, pivot_torque_reference, pivots_of, spring_energy
 from slosh_pin.springs import SPRING_LAWS
+from slosh_pin.so3 import joint_rotation
 
 K = np.array([54.74, 30.0, 7.0])
 
@@ -128,3 +129,28 @@ def test_plain_float_torque_with_damping_matches_reference(law):
         v = rng.normal(size=nv)
         ref = pivot_torque_reference(pv, q, v, nv)
         assert pivot_torque(pv, q, v, nv) == pytest.approx(ref, rel=1e-12, abs=1e-12 * np.abs(ref).max())
+
+
+@pytest.mark.parametrize("law", sorted(SPRING_LAWS))
+@pytest.mark.parametrize("model", ["triana_slug", "fuse_prefire"])
+def test_pivot_jacobian_shortcuts_equal_each_law(model, law):
+    """pivot_jacobians skips the law for an unsprung joint and for a joint exactly at its neutral
+    pose: bit for bit what each law's own jacobian gives there (zeros, -K), and the law itself
+    elsewhere (tiny and large angles, either quaternion sign); the damper block -C everywhere."""
+    sm = _with_law(sp.load(model), law)
+    pv, nv, m = pivots_of(sm), sm.model.nv, sm.model
+    rng = np.random.default_rng(5)
+    poses = [pin.neutral(m)]
+    for scale in (0.0, 1e-13, 1e-6, 0.5):
+        q = pin.neutral(m)
+        for j in sm.slosh:
+            if scale:
+                q[j.idx_q:j.idx_q + 4] = pin.Quaternion(pin.exp3(scale * rng.normal(size=3))).coeffs() * rng.choice([-1, 1])
+        poses.append(q)
+    for q in poses:
+        dq, dv = pivot_jacobians(pv, q, nv)
+        for j, law_j, k, c in zip(sm.slosh, pv.laws, pv.stiffness, pv.damping):
+            s = slice(j.idx_v, j.idx_v + 3)
+            assert np.array_equal(dq[s, s], law_j.jacobian(joint_rotation(q, j.idx_q), k))
+            assert np.array_equal(dv[s, s], -np.diag(c))
+            assert not np.any(np.delete(dq[s], np.r_[s], axis=1)) and not np.any(np.delete(dv[s], np.r_[s], axis=1))
