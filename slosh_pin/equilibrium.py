@@ -18,7 +18,8 @@ r is the gradient of the effective (centrifugal + spring) potential
 
 (the rigid rotation's kinetic energy at fixed w acts as a potential; a^T I a is stationary in a because
 a is an eigenvector, so only I_cm's dependence on u enters). :func:`relative_equilibrium` solves
-r(u) = 0 by Newton's method from the neutral pose, with the Hessian dr/du by central differences. Newton
+r(u) = 0 by Newton's method from the neutral pose, with the Hessian dr/du from Pinocchio's RNEA and
+centroidal derivatives (:meth:`_Problem.hessian`; central differences near a spherical stack). Newton
 is "saddle-free" (the Hessian's eigenvalues taken in absolute value) and backtracks on V_w, so it goes
 *down* the potential: to the equilibrium the damped slosh body settles into (e.g. a pendulum swung out
 to point away from the spin axis), not to the unstable one pointing inward. From the neutral pose it
@@ -38,12 +39,15 @@ import pinocchio as pin
 
 from .dynamics import Dynamics
 from .errors import SloshModelError
-from .pivot import pivot_torque, rotation_vectors, spring_energy
+from .pivot import pivot_jacobians, pivot_torque, rotation_vectors, spring_energy
 from .so3 import joint_rotation
 from .spin import StackAxes, initial_state, stack_axes, steady_spin_velocity
 from .springs import SPRING_LAWS
 from .urdf import SloshModel
 
+#: _Problem.hessian falls back on finite differences when the spin moment is within this fraction of the
+#: largest moment of a transverse one (the spin axis' derivative divides by their difference).
+SPIN_GAP_RTOL = 1e-6
 #: Steady spin is an equilibrium when max |dv/dt| <= EQUILIBRIUM_RTOL w^2 max(1 m, |CM|) (1/s^2, m/s^2).
 EQUILIBRIUM_RTOL = 1e-9
 #: Newton iterations before giving up (quadratic convergence needs < 10 near the solution).
@@ -165,7 +169,53 @@ class _Problem:
         axes = stack_axes(self.sm, q, self.axes_data)
         return spring_energy(self.dyn.pivots, q) - 0.5 * self.w**2 * axes.i_spin
 
-    def hessian(self, q: np.ndarray, eps: float = 1e-6) -> np.ndarray:
+    def hessian(self, q: np.ndarray) -> np.ndarray:
+        """dr/du (N m/rad, symmetrised) at pose q, analytically: with v(u) the steady-spin velocity of
+        the pose's own axes, r = rnea(q, v(q), 0)[joints] - tau_spring, so
+
+            dr/du = d rnea/dq + d rnea/dv_base dv_base/du - d tau_spring/du,
+
+        Pinocchio's RNEA derivatives for the first two factors, and dv_base/du from the CM's Jacobian
+        and the spin axis' derivative as an eigenvector of I_cm (first-order perturbation: da = sum_k
+        e_k e_k^T dI a / (I_s - I_k)), dI_cm/du from the centroidal momentum's derivative of a unit
+        rigid rotation (h = I_cm omega); the spring's from :func:`~slosh_pin.pivot.pivot_jacobians`.
+        Equal to :meth:`hessian_differences` to ~1e-9 (tests/test_equilibrium.py) at 2-7x less cost;
+        that one when the spin moment is within SPIN_GAP_RTOL of a transverse one (the derivative of
+        the axis is then ill-conditioned either way)."""
+        model, nv, w = self.model, self.nv, self.w
+        axes, v = self.state(q)
+        lam, vec, s = axes.moments, axes.axes, axes.spin_index
+        gaps = [float(lam[s] - lam[k]) for k in range(3) if k != s]
+        if min(abs(g) for g in gaps) <= SPIN_GAP_RTOL * float(np.abs(lam).max()):
+            return self.hessian_differences(q)
+        zero = np.zeros(nv)
+        dtau_dq, dtau_dv, _ = pin.computeRNEADerivatives(model, self.data, q, v, zero)
+        a = vec[:, s]
+        # (dI/du_j) a: the derivative of I_cm omega at omega = e_k, k = 0..2, combined with a's entries
+        dia = np.zeros((3, nv - 6))
+        rigid = np.zeros(nv)
+        for k in range(3):
+            if a[k] != 0.0:
+                rigid[3:6] = 0.0
+                rigid[3 + k] = 1.0
+                dh = pin.computeCentroidalDynamicsDerivatives(model, self.axes_data, q, rigid, zero)[0]
+                dia += a[k] * dh[3:, 6:]
+        da = np.zeros((3, nv - 6))
+        for k, gap in zip((k for k in range(3) if k != s), gaps):
+            e = vec[:, k]
+            da += np.outer(e, e.dot(dia) / gap)
+        jcom = pin.jacobianCenterOfMass(model, self.axes_data, q)[:, 6:]
+        omega = w * a
+        dv_base = np.empty((6, nv - 6))
+        dv_base[3:] = w * da
+        # d(C x omega) = dC x omega + C x d omega, as products with the cross-product matrices
+        dv_base[:3] = _skew(axes.com).dot(dv_base[3:]) - _skew(omega).dot(jcom)
+        spring = pivot_jacobians(self.dyn.pivots, q, nv)[0]
+        h = dtau_dq[6:, 6:] + dtau_dv[6:, :6].dot(dv_base) - spring[6:, 6:]
+        return 0.5 * (h + h.T)
+
+    def hessian_differences(self, q: np.ndarray, eps: float = 1e-6) -> np.ndarray:
+        """dr/du by central differences of :meth:`gradient` (step ``eps`` rad, symmetrised)."""
         n = self.nv - 6
         h = np.empty((n, n))
         for i in range(n):
@@ -173,6 +223,12 @@ class _Problem:
             e[i] = eps
             h[:, i] = (self.gradient(self.pose(q, e)) - self.gradient(self.pose(q, -e))) / (2 * eps)
         return 0.5 * (h + h.T)
+
+
+def _skew(x: np.ndarray) -> np.ndarray:
+    """[x]_x, the matrix of x cross . (3 x 3)."""
+    x0, x1, x2 = x.tolist()
+    return np.array(((0.0, -x2, x1), (x2, 0.0, -x0), (-x1, x0, 0.0)))
 
 
 def _body_link(sm: SloshModel, joint_id: int) -> str:

@@ -324,20 +324,22 @@ class ETD4:
 
     def dense_many(self, taus) -> list[tuple[np.ndarray, np.ndarray]]:
         """:meth:`dense` at every offset of ``taus`` (s) into the last step, in one loop when they are d,
-        2 d, .. (the samples inside a step: slosh_pin.stepcontrol.StepLadder.inside): the same march
-        w <- M(d) w from the step's start, with the step's start pose and M(d) looked up once (the same
-        arithmetic as :meth:`dense` called at each, so the same numbers: tests/test_long_steps.py).
-        Other offsets: :meth:`dense` at each. (Stacking the rows of M(d)^i into one product per step
+        2 d, .. with d a multiple of ``grid`` (the samples inside a step:
+        slosh_pin.stepcontrol.StepLadder.inside): the same march w <- M(d) w from the step's start
+        (not from an earlier :meth:`dense` call in the step), with the step's start pose and M(d)
+        looked up once (the same arithmetic as :meth:`dense` called at each from the step's start, so
+        the same numbers: tests/test_long_steps.py). Other offsets: :meth:`dense` at each. (Stacking the rows of M(d)^i into one product per step
         costs O(count n^3) per step size: slower on the stacks measured.)"""
         taus = tuple(taus)
         d = taus[0] if taus else 0.0
-        if not taus or any(abs(t - (i + 1) * d) > 1e-12 * t for i, t in enumerate(taus)):
+        m = self._multiple(d) if taus else 0
+        # (d a multiple of the grid: dense snaps each of its marches to the same M(m grid))
+        if not m or any(abs(t - (i + 1) * d) > 1e-12 * t for i, t in enumerate(taus)):
             return [self.dense(t) for t in taus]
         q, h, z0, n0, na, nb, nc = self._last
         nm2 = na + nb  # twice the quadratic's value at the midpoint (as dense)
         w = np.concatenate((z0, n0, (-3 * n0 + 2 * nm2 - nc) / h, 2 * (n0 - nm2 + nc) / (h * h)))
-        m = self._multiple(d)
-        march = self._march_matrix(m * self.grid if m else d)
+        march = self._march_matrix(m * self.grid)
         base = np.concatenate((q[:7], self.q_eq[7:]))  # the step's start pose, the joints at q_eq
         n, nv, v_eq, tangent, model = len(self.lin), self.nv, self.v_eq, self._tangent, self.model
         out = []

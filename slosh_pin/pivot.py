@@ -15,6 +15,7 @@ The spring laws themselves (this rotation-vector law, and ``spring="euler_xyz"``
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -180,7 +181,8 @@ def pivot_jacobians(pv: Pivots, q: np.ndarray, nv: int) -> tuple[np.ndarray, np.
         dv[iv:iv + 3, iv:iv + 3] = -np.diag(c)
         if ks == UNSPRUNG:  # no spring: no torque at any pose (what law.jacobian returns)
             continue
-        if qs[iq] == qs[iq + 1] == qs[iq + 2] == 0.0:  # exactly the neutral pose: law.jacobian's -K
+        wq = qs[iq + 3]
+        if qs[iq] == qs[iq + 1] == qs[iq + 2] == 0.0 and wq != 0.0 and math.isfinite(wq):  # exactly neutral: -K
             dq[iv:iv + 3, iv:iv + 3] = -np.diag(k)
             continue
         dq[iv:iv + 3, iv:iv + 3] = law.jacobian(joint_rotation(q, iq), k)

@@ -18,6 +18,7 @@ tests/test_springs.py runs the same invariants over every law here and every bun
 """
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -27,6 +28,20 @@ from .so3 import euler_rate_matrix, euler_xyz, jr_inv_apply3, quaternion_log3
 
 #: Step (rad) of the central differences of :meth:`SpringLaw.jacobian` away from the neutral pose.
 JACOBIAN_EPS = 1e-7
+
+
+@functools.lru_cache(maxsize=1)
+def _perturbations() -> tuple[tuple[np.ndarray, np.ndarray], ...]:
+    """(exp3(+eps e_a), exp3(-eps e_a)) for a = x, y, z, eps = JACOBIAN_EPS: the differences' rotations,
+    made once (read-only)."""
+    out = []
+    for a in range(3):
+        e = JACOBIAN_EPS * np.eye(3)[a]
+        pair = (pin.exp3(e), pin.exp3(-e))
+        for m in pair:
+            m.flags.writeable = False
+        out.append(pair)
+    return tuple(out)
 
 
 class SpringLaw:
@@ -54,9 +69,8 @@ class SpringLaw:
         if np.linalg.norm(pin.log3(rot)) < 1e-12:
             return -np.diag(k)
         out = np.empty((3, 3))
-        for a in range(3):
-            e = JACOBIAN_EPS * np.eye(3)[a]
-            out[:, a] = (self.torque(rot @ pin.exp3(e), k) - self.torque(rot @ pin.exp3(-e), k)) / (2 * JACOBIAN_EPS)
+        for a, (plus, minus) in enumerate(_perturbations()):
+            out[:, a] = (self.torque(rot @ plus, k) - self.torque(rot @ minus, k)) / (2 * JACOBIAN_EPS)
         return out
 
     def torque_quat(self, x: float, y: float, z: float, w: float, kx: float, ky: float,

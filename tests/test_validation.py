@@ -467,3 +467,58 @@ def test_equilibrium_beyond_the_spring_cut_is_refused(tmp_path):
     assert sm.source in msg and "'p1_bob'" in msg and "joint 'p1'" in msg
     assert "not in relative equilibrium" in msg and "cut" in msg
 
+
+
+def _random_stacks(tmp_path):
+    """Stacks of benchmark 9's random kinds (products of inertia with a deflected pendulum, off-axis
+    slugs, tipping and radial pendulums, oblate, heavily damped bobs): two of each."""
+    import sys
+    from pathlib import Path
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import generated
+    for kind in generated.KINDS:
+        for i in range(2):
+            text, rpm = generated.draw(kind, i)
+            yield sp.load(write(tmp_path, text, f"{kind}{i}.urdf")), rpm * 2 * math.pi / 60.0
+
+
+def test_analytic_hessian_equals_differences(tmp_path, triana_pendulum):
+    """The effective potential's Hessian from Pinocchio's RNEA and centroidal derivatives (with the spin
+    axis' first-order eigenvector derivative) equals central differences of the gradient to 1e-7 of its
+    largest entry, at the neutral pose and at random poses 0.3 rad out, on the Triana pendulum and on
+    random stacks of every benchmark kind (measured: 1.5e-9, the differences' own error)."""
+    from slosh_pin.equilibrium import _Problem
+    cases = [(triana_pendulum, W)] + list(_random_stacks(tmp_path))
+    worst = 0.0
+    for k, (sm, w) in enumerate(cases):
+        prob = _Problem(sm, w=w)
+        rng = np.random.default_rng(k)
+        for scale in (0.0, 0.3):
+            q = prob.pose(prob.q0, scale * rng.normal(size=prob.nv - 6))
+            fd, an = prob.hessian_differences(q), prob.hessian(q)
+            assert np.array_equal(an, an.T)
+            worst = max(worst, float(np.abs(an - fd).max() / np.abs(fd).max()))
+    assert worst < 1e-7, worst
+
+
+def test_hessian_near_a_spherical_stack_is_the_differences(tmp_path):
+    """Where the spin moment is within SPIN_GAP_RTOL of a transverse one the spin axis' derivative is
+    ill-conditioned: the Hessian is then the central differences themselves."""
+    from slosh_pin import equilibrium as eqm
+    tanks = [_pendulum("p1", (0.8, 0, 1.0), (0, 0, -0.15), k=30.0, mass=40.0, inertia=(0.02, 0.02, 0.05))]
+    core = builder.core_for_totals("core", 3000.0, (0.0, 0.0, 0.5), (1000.0, 1000.0, 1000.0), tanks)
+    sm = sp.load(write(tmp_path, builder.write_urdf("round", core, tanks), "round.urdf"))
+    prob = eqm._Problem(sm, w=W)
+    q = prob.pose(prob.q0, np.array([0.1, -0.2, 0.05]))
+    lam = sp.stack_axes(sm, q).moments
+    gap = min(abs(lam[i] - lam[j]) for i in range(3) for j in range(i))
+    assert gap > 0
+    prob_far = eqm._Problem(sm, w=W)
+    an = prob_far.hessian(q)  # (the gap is a few kg m^2: analytic)
+    assert np.abs(an - prob.hessian_differences(q)).max() < 1e-6 * np.abs(an).max()
+    old = eqm.SPIN_GAP_RTOL
+    try:
+        eqm.SPIN_GAP_RTOL = 2 * gap / float(np.abs(lam).max())
+        assert np.array_equal(prob.hessian(q), prob.hessian_differences(q))
+    finally:
+        eqm.SPIN_GAP_RTOL = old
