@@ -9,6 +9,8 @@
 5. memory      peak RSS of a 10,000 s simulation with history at the default rate (subprocess)
 6. startup     `slosh-pin timeconst triana_slug` as a fresh process vs `python -c 'import pinocchio'`
 7. stacks      generated stacks: time to a simulated tau within 0.1%, slosh_pin defaults vs MuJoCo RK4; RHS cost; 4x2 sweep
+8. montecarlo  a 100,000-sample linear Monte Carlo over pivot damping and stiffness: affine fast path vs per point
+9. kinds       benchmark 7's MuJoCo comparison on PER_KIND random stacks of each kind (smallest, median ratio)
 
 Everything reported is a ratio measured in this run; absolute times (min/median/max over repeats) are
 context. ``--quick`` (the CI smoke test, about a minute) shortens runs and repeats; it must run, not be
@@ -25,7 +27,7 @@ import tempfile
 import time
 from pathlib import Path
 
-BENCHES = ("timeconst", "throughput", "sweep", "scaling", "memory", "startup", "stacks", "montecarlo")
+BENCHES = ("timeconst", "throughput", "sweep", "scaling", "memory", "startup", "stacks", "montecarlo", "kinds")
 
 
 def _args(argv=None):
@@ -55,6 +57,7 @@ def main(argv=None) -> int:
     import pinocchio
     import slosh_pin
 
+    import bench_kinds
     import bench_memory
     import bench_scaling
     import bench_montecarlo
@@ -65,7 +68,8 @@ def main(argv=None) -> int:
     import bench_timeconst
     mods = {"timeconst": bench_timeconst, "throughput": bench_throughput, "sweep": bench_sweep,
             "scaling": bench_scaling, "memory": bench_memory,
-            "startup": bench_startup, "stacks": bench_stacks, "montecarlo": bench_montecarlo}
+            "startup": bench_startup, "stacks": bench_stacks, "montecarlo": bench_montecarlo,
+            "kinds": bench_kinds}
     env = {"python": platform.python_version(), "slosh_pin": slosh_pin.__version__, "pin": pinocchio.__version__,
            "mujoco": mujoco.__version__, "cpus": os.cpu_count(), "machine": platform.machine(),
            "load_average": os.getloadavg() if hasattr(os, "getloadavg") else None,

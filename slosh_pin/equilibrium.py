@@ -179,7 +179,7 @@ class _Problem:
         and the spin axis' derivative as an eigenvector of I_cm (first-order perturbation: da = sum_k
         e_k e_k^T dI a / (I_s - I_k)), dI_cm/du from the centroidal momentum's derivative of a unit
         rigid rotation (h = I_cm omega); the spring's from :func:`~slosh_pin.pivot.pivot_jacobians`.
-        Equal to :meth:`hessian_differences` to ~1e-9 (tests/test_equilibrium.py) at 2-7x less cost;
+        Equal to :meth:`hessian_differences` to ~1e-9 (tests/test_validation.py) at 2-7x less cost;
         that one when the spin moment is within SPIN_GAP_RTOL of a transverse one (the derivative of
         the axis is then ill-conditioned either way)."""
         model, nv, w = self.model, self.nv, self.w
@@ -191,15 +191,11 @@ class _Problem:
         zero = np.zeros(nv)
         dtau_dq, dtau_dv, _ = pin.computeRNEADerivatives(model, self.data, q, v, zero)
         a = vec[:, s]
-        # (dI/du_j) a: the derivative of I_cm omega at omega = e_k, k = 0..2, combined with a's entries
-        dia = np.zeros((3, nv - 6))
+        # (dI/du_j) a: the derivative of the centroidal angular momentum I_cm omega of the rigid rotation
+        # omega = a (joints at rest; about the CM it does not depend on the base's linear velocity)
         rigid = np.zeros(nv)
-        for k in range(3):
-            if a[k] != 0.0:
-                rigid[3:6] = 0.0
-                rigid[3 + k] = 1.0
-                dh = pin.computeCentroidalDynamicsDerivatives(model, self.axes_data, q, rigid, zero)[0]
-                dia += a[k] * dh[3:, 6:]
+        rigid[3:6] = a
+        dia = pin.computeCentroidalDynamicsDerivatives(model, self.axes_data, q, rigid, zero)[0][3:, 6:]
         da = np.zeros((3, nv - 6))
         for k, gap in zip((k for k in range(3) if k != s), gaps):
             e = vec[:, k]
@@ -272,7 +268,8 @@ def _polish(prob: _Problem, dyn: Dynamics, eq: RelativeEquilibrium) -> RelativeE
 POLISH_STEPS = 4
 #: The search from the neutral pose keeps its Hessian (a chord Newton) while each step cuts the largest
 #: torque imbalance at least this much (a fresh finite-difference Hessian costs 2 n gradients, n = 3 x
-#: slosh joints). Measured per search on 239 random stacks, full Newton -> chord: 4.9 -> 3.1 Hessians,
+#: slosh joints; the analytic one of _Problem.hessian since session 11 about 6 gradients' cost, so the
+#: chord still pays). Measured per search on 239 random stacks, full Newton -> chord: 4.9 -> 3.1 Hessians,
 #: 88 -> 59 gradients, equilibrium and linearisation 0.73x the time. An independent review (without
 #: CHORD_STEP) found 7.0 -> 4.1 Hessians on 1,200 stacks far from neutral (tilted arms, weak springs,
 #: Euler springs, 0.01-300 kg bobs, products of inertia), taus within 4e-6 (the largest on stacks with
@@ -423,4 +420,9 @@ def potential_curvature(sm: SloshModel, *, w: float, q: np.ndarray | None = None
     the slosh joints' tangent coordinates at pose ``q`` (default: the neutral pose), spin ``w`` rad/s.
     A negative one: the pose is a maximum or saddle of V_w and tips over under damping."""
     prob = _Problem(sm, w=w)
-    return np.linalg.eigvalsh(prob.hessian(prob.q0 if q is None else q))
+    if q is None:
+        q = prob.q0
+    else:  # V_w depends on the joints alone: the base at the identity pose, as the search keeps it
+        q = np.array(q, float)
+        q[:7] = prob.q0[:7]
+    return np.linalg.eigvalsh(prob.hessian(q))

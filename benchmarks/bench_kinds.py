@@ -1,0 +1,146 @@
+"""Benchmark 9 (issue 11): benchmark 7's comparison on many random stacks of each kind, not one.
+
+Benchmark 7 times one hand-made stack per kind; a kind is a family, and on one stack MuJoCo's shortest
+run can land within 0.1% by luck (its off-axis slug's 5 s angle fit is +0.09%, its 10 s one +1.3%).
+Here every kind is PER_KIND random stacks (benchmarks/generated.py: 2-4 radial pendulums; products of
+inertia with a deflected pendulum; oblate; off-axis slugs beside pendulums; small heavily damped bobs;
+20-90 rpm), and each stack gets benchmark 7's two MuJoCo routes (bench_stacks.mujoco_route): *told the
+answer*, RK4 at its largest stable step for the shortest duration (5 s, doubling) whose angle fit is
+within 0.1% of the linear tau (the search not counted), and *told, settled*, whose doubled run is
+within 0.1% too. slosh_pin: ``sp.time_constant(sm, rpm, "simulate")`` at its defaults. Per stack the
+ratio MuJoCo / slosh_pin is the median of interleaved rounds (as many as fit in TIMING_BUDGET_S, 3 to
+MAX_ROUNDS); per kind the table gives the smallest and the median ratio, and how many stacks MuJoCo
+never brings within 0.1% (by MJ_LONGEST_S, at steps down to MJ_SMALLEST_DT). A stack with no nutation time
+constant (intermediate-axis spin, a slosh mode unstable) is counted and left out.
+"""
+from __future__ import annotations
+
+import math
+import os
+import statistics
+import time
+
+import slosh_pin as sp
+from slosh_pin.crosscheck import mjcf
+
+import bench_stacks as bs
+import generated
+from common import fmt_s, load, table, time_interleaved
+
+PER_KIND = 6
+#: MuJoCo's search stops at these (a stack it does not bring within 0.1% there counts as "never"; the
+#: slosh_pin runs here take 5-60 s of simulation)
+MJ_LONGEST_S = 160.0
+MJ_SMALLEST_DT = 0.001
+TIMING_BUDGET_S = 2.0
+MAX_ROUNDS = 9
+
+
+def mujoco_route(sm, rpm, m, ref: float, converged: bool = False) -> dict | None:
+    """bench_stacks.mujoco_route within this benchmark's budget: steps down to MJ_SMALLEST_DT, runs up
+    to MJ_LONGEST_S (the settled route's doubled run up to twice that); None: not within 0.1% there."""
+    stable = [dt for dt in bs.MJ_STEPS if dt >= MJ_SMALLEST_DT and bs._stable(sm, rpm, m, dt)]
+    durations = [bs.MJ_FIRST_S * 2 ** k for k in range(20) if bs.MJ_FIRST_S * 2 ** k <= 2 * MJ_LONGEST_S]
+    for dt in [x for x in bs.MJ_STEPS if x >= MJ_SMALLEST_DT and stable and x <= stable[0]]:
+        taus = []
+        for d in durations:
+            if d > MJ_LONGEST_S and not (converged and len(taus) == len(durations) - 1):
+                break
+            tau = bs._mj_tau(sm, rpm, m, dt, d)
+            if not math.isfinite(tau):
+                break
+            taus.append(tau)
+            within = [abs(x / ref - 1) <= bs.TOL for x in taus]
+            if converged and len(taus) >= 2 and within[-2] and within[-1]:
+                return {"dt_s": dt, "duration_s": durations[len(taus) - 2], "tau_s": taus[-2]}
+            if not converged and within[-1]:
+                return {"dt_s": dt, "duration_s": d, "tau_s": tau}
+    return None
+
+
+def compare(workdir, kind: str, index: int, rounds_budget: float = TIMING_BUDGET_S) -> dict:
+    """One stack: linear and default simulated tau, MuJoCo's two routes, their times side by side."""
+    text, rpm = generated.draw(kind, index)
+    sm = load(workdir, f"{kind}{index}", text)
+    out = {"kind": kind, "index": index, "rpm": rpm}
+    try:
+        lin = sp.time_constant(sm, rpm, "linear")
+    except sp.SloshModelError as e:
+        return dict(out, refused=str(e).split(": ", 1)[-1][:160])
+    sim = sp.time_constant(sm, rpm, "simulate")
+    m = mjcf.compile_model(sm)
+    told = mujoco_route(sm, rpm, m, lin.tau_s)
+    settled = mujoco_route(sm, rpm, m, lin.tau_s, converged=True)
+    calls = {"slosh_pin": lambda: sp.time_constant(sm, rpm, "simulate")}
+    if told:
+        calls["told"] = lambda: bs._mj_tau(sm, rpm, m, told["dt_s"], told["duration_s"])
+    if settled and settled != told:
+        calls["settled"] = lambda: bs._mj_tau(sm, rpm, m, settled["dt_s"], settled["duration_s"])
+    warm = time_interleaved(calls, 1)
+    rounds = max(3, min(MAX_ROUNDS, int(rounds_budget / sum(v["median"] for v in warm.values()))))
+    timing = time_interleaved(calls, rounds)
+    ours = timing["slosh_pin"]["median"]
+    t_told = timing["told"]["median"] if told else math.nan
+    t_settled = (math.nan if not settled else timing["settled"]["median"] if "settled" in timing else t_told)
+    return dict(out, tau_linear_s=lin.tau_s, tau_simulate_s=sim.tau_s, tau_err_s=sim.tau_err_s,
+                error=sim.tau_s / lin.tau_s - 1, within_2_sigma=abs(sim.tau_s - lin.tau_s) <= 2 * sim.tau_err_s,
+                simulated_s=float(sim.detail[1].t[-1]), slosh_pin_s=ours, mujoco_told=told,
+                mujoco_settled=settled, mujoco_told_s=t_told, mujoco_settled_s=t_settled,
+                ratio_told=t_told / ours, ratio_settled=t_settled / ours, rounds=rounds)
+
+
+def _summary(rows: list[dict]) -> dict:
+    ran = [r for r in rows if "refused" not in r]
+    told = sorted(r["ratio_told"] for r in ran if math.isfinite(r["ratio_told"]))
+    settled = sorted(r["ratio_settled"] for r in ran if math.isfinite(r["ratio_settled"]))
+    return {"stacks": len(rows), "refused": len(rows) - len(ran), "compared": len(told),
+            "mujoco_never": sum(1 for r in ran if not math.isfinite(r["ratio_told"])),
+            "told_min": told[0] if told else math.nan, "told_median": statistics.median(told) if told else math.nan,
+            "told_below_1": sum(1 for x in told if x < 1),
+            "settled_min": settled[0] if settled else math.nan,
+            "settled_median": statistics.median(settled) if settled else math.nan,
+            "slosh_pin_median_s": statistics.median(r["slosh_pin_s"] for r in ran) if ran else math.nan,
+            "largest_error": max((abs(r["error"]) for r in ran), default=math.nan),
+            "within_2_sigma": sum(1 for r in ran if r["within_2_sigma"])}
+
+
+def run(workdir, quick: bool) -> dict:
+    """The table; from inside ``workdir``, where MuJoCo writes its MUJOCO_LOG.TXT when the stable-step
+    search probes an unstable step (as benchmark 7)."""
+    here = os.getcwd()
+    os.chdir(workdir)
+    try:
+        return _run(workdir, quick)
+    finally:
+        os.chdir(here)
+
+
+def _run(workdir, quick: bool) -> dict:
+    kinds = ("slug",) if quick else generated.KINDS
+    per = 1 if quick else PER_KIND
+    t0 = time.perf_counter()
+    rows = [compare(workdir, kind, i, 0.0 if quick else TIMING_BUDGET_S) for kind in kinds for i in range(per)]
+    summary = {k: _summary([r for r in rows if r["kind"] == k]) for k in kinds}
+
+    def ratio(s, key):
+        return "-" if not math.isfinite(s[key]) else f"{s[key]:.2f}x"
+    lines = [[k, f"{s['stacks']} ({s['refused']} no tau)", fmt_s(s["slosh_pin_median_s"]),
+              ratio(s, "told_min"), ratio(s, "told_median"), f"{s['told_below_1']}", f"{s['mujoco_never']}",
+              ratio(s, "settled_min"), ratio(s, "settled_median"),
+              f"{s['largest_error']:.1e}", f"{s['within_2_sigma']}/{s['stacks'] - s['refused']}"]
+             for k, s in summary.items()]
+    slower = sum(s["told_below_1"] for s in summary.values())
+    compared = sum(s["compared"] for s in summary.values())
+    targets = {"no slower than MuJoCo RK4 (told the answer) on the median stack of every kind":
+               all(not (s["told_median"] < 1) for s in summary.values()),
+               "no slower than MuJoCo RK4 (told the answer) on every stack compared": slower == 0,
+               "no slower than MuJoCo RK4 (told, settled) on every stack compared":
+               all(not (s["settled_min"] < 1) for s in summary.values())}
+    text = "\n".join([
+        table(["kind", "stacks", "slosh_pin (median)", "MuJoCo told / slosh_pin: smallest", "median",
+               "stacks below 1x", "MuJoCo never within 0.1%", "told, settled: smallest", "median",
+               "largest |sim / linear - 1|", "within 2 sigma"], lines),
+        f"{compared} stacks compared, {slower} where MuJoCo told the answer was faster; "
+        f"{time.perf_counter() - t0:.0f} s",
+        "targets: " + "; ".join(f"{k}: {'MET' if v else 'NOT MET'}" for k, v in targets.items())])
+    return {"rows": rows, "summary": summary, "targets": targets, "text": text}
