@@ -16,7 +16,6 @@ constant (intermediate-axis spin, a slosh mode unstable) is counted and left out
 from __future__ import annotations
 
 import math
-import os
 import statistics
 import time
 
@@ -25,7 +24,7 @@ from slosh_pin.crosscheck import mjcf
 
 import bench_stacks as bs
 import generated
-from common import fmt_s, load, table, time_interleaved
+from common import fmt_s, in_directory, load, table, time_interleaved
 
 PER_KIND = 6
 #: MuJoCo's search stops at these (a stack it does not bring within 0.1% there counts as "never"; the
@@ -107,12 +106,8 @@ def _summary(rows: list[dict]) -> dict:
 def run(workdir, quick: bool) -> dict:
     """The table; from inside ``workdir``, where MuJoCo writes its MUJOCO_LOG.TXT when the stable-step
     search probes an unstable step (as benchmark 7)."""
-    here = os.getcwd()
-    os.chdir(workdir)
-    try:
+    with in_directory(workdir):
         return _run(workdir, quick)
-    finally:
-        os.chdir(here)
 
 
 def _run(workdir, quick: bool) -> dict:

@@ -26,7 +26,6 @@ shared): as many rounds as fit in TIMING_BUDGET_S per kind, 3 to MAX_REPEATS.
 from __future__ import annotations
 
 import math
-import os
 import time
 
 import numpy as np
@@ -44,7 +43,7 @@ from slosh_pin.timeconst import NUTATION_DEG, SIM_DURATION
 from slosh_pin.units import rpm_to_rad_s
 from slosh_pin.sweep import sweep
 
-from common import fmt_s, load, ring_urdf, table, time_interleaved
+from common import fmt_s, in_directory, load, ring_urdf, table, time_interleaved
 
 TOL = 1e-3
 #: MuJoCo's shortest trial duration (s): 5, 10, 20, ... up to 600 s (its search, given the linear tau
@@ -264,12 +263,8 @@ def sweep_4x2(workdir) -> dict:
 def run(workdir, quick: bool) -> dict:
     """The table, the stage costs and the sweep; from inside ``workdir``, where MuJoCo writes its
     MUJOCO_LOG.TXT when the stable-step search probes an unstable step."""
-    here = os.getcwd()
-    os.chdir(workdir)
-    try:
+    with in_directory(workdir):
         return _run(workdir, quick)
-    finally:
-        os.chdir(here)
 
 
 def _run(workdir, quick: bool) -> dict:

@@ -6,7 +6,9 @@ times are context only, as min/median/max over repeats. Routes that are compared
 """
 from __future__ import annotations
 
+import contextlib
 import math
+import os
 import statistics
 import time
 from pathlib import Path
@@ -51,6 +53,18 @@ def write(workdir: Path, name: str, text: str) -> Path:
 
 def load(workdir: Path, name: str, text: str) -> sp.SloshModel:
     return sp.load_urdf(write(workdir, name, text), name=name)
+
+
+@contextlib.contextmanager
+def in_directory(workdir):
+    """Run inside ``workdir`` (where MuJoCo writes its MUJOCO_LOG.TXT when a stable-step search probes
+    an unstable step), back where it was afterwards."""
+    here = os.getcwd()
+    os.chdir(workdir)
+    try:
+        yield
+    finally:
+        os.chdir(here)
 
 
 def stats(times: list[float]) -> dict:

@@ -131,16 +131,22 @@ def test_dense_output_is_as_accurate_as_the_step(triana_pendulum):
     assert worst[0.2] / worst[0.1] > 4  # local error of order >= 2 in h (measured ~5.5)
 
 
-def test_dense_output_marches_as_it_evaluates(triana_pendulum):
-    """Samples taken in order march from the previous one (phi of the sample interval only): they
-    equal the quadrature evaluated afresh at each offset (calls in decreasing order start from the
-    step's start) to round-off, from a kicked 5 deg state over a 16-sample step."""
-    sm = triana_pendulum
+def _kicked_step(sm):
+    """An ETD4 (grid: half of 1/16 s) after one 1 s step from a 5 deg state with its pendulum kicked."""
     etd, eq = _etd(sm, 60.0, grid=0.0625 / 2)
     q0, v0 = eq.initial_state(sm, 5.0)
     v0 = v0.copy()
     v0[6:9] += [0.3, -0.2, 0.5]
     etd.step(q0, v0, 1.0)
+    return etd
+
+
+def test_dense_output_marches_as_it_evaluates(triana_pendulum):
+    """Samples taken in order march from the previous one (phi of the sample interval only): they
+    equal the quadrature evaluated afresh at each offset (calls in decreasing order start from the
+    step's start) to round-off, from a kicked 5 deg state over a 16-sample step."""
+    sm = triana_pendulum
+    etd = _kicked_step(sm)
     taus = [0.0625 * k for k in range(1, 17)]
     marched = [etd.dense(t) for t in taus]
     afresh = [etd.dense(t) for t in reversed(taus)][::-1]
@@ -341,11 +347,7 @@ def test_dense_many_is_the_march(triana_pendulum):
     bit, on a 16-sample step from a kicked 5 deg state; offsets that are not d, 2d, .. fall back to
     dense at each."""
     sm = triana_pendulum
-    etd, eq = _etd(sm, 60.0, grid=0.0625 / 2)
-    q0, v0 = eq.initial_state(sm, 5.0)
-    v0 = v0.copy()
-    v0[6:9] += [0.3, -0.2, 0.5]
-    etd.step(q0, v0, 1.0)
+    etd = _kicked_step(sm)
     taus = [0.0625 * k for k in range(1, 16)]
     many = etd.dense_many(taus)
     etd._march = None  # (dense marches from the last call: start again from the step's start)
