@@ -328,8 +328,9 @@ class ETD4:
         slosh_pin.stepcontrol.StepLadder.inside): the same march w <- M(d) w from the step's start
         (not from an earlier :meth:`dense` call in the step), with the step's start pose and M(d)
         looked up once (the same arithmetic as :meth:`dense` called at each from the step's start, so
-        the same numbers: tests/test_long_steps.py). Other offsets: :meth:`dense` at each. (Stacking the rows of M(d)^i into one product per step
-        costs O(count n^3) per step size: slower on the stacks measured.)"""
+        the same numbers: tests/test_long_steps.py). Other offsets: :meth:`dense` at each. (Stacking
+        the rows of M(d)^i into one product per step costs O(count n^3) per step size: slower on the
+        stacks measured.)"""
         taus = tuple(taus)
         d = taus[0] if taus else 0.0
         m = self._multiple(d) if taus else 0
