@@ -94,7 +94,8 @@ def _summary(rows: list[dict]) -> dict:
     settled = sorted(r["ratio_settled"] for r in ran if math.isfinite(r["ratio_settled"]))
     return {"stacks": len(rows), "refused": len(rows) - len(ran), "compared": len(told),
             "mujoco_never": sum(1 for r in ran if not math.isfinite(r["ratio_told"])),
-            "told_min": told[0] if told else math.nan, "told_median": statistics.median(told) if told else math.nan,
+            "told_min": told[0] if told else math.nan,
+            "told_median": statistics.median(told) if told else math.nan,
             "told_below_1": sum(1 for x in told if x < 1),
             "settled_min": settled[0] if settled else math.nan,
             "settled_median": statistics.median(settled) if settled else math.nan,

@@ -145,7 +145,8 @@ def test_pivot_jacobian_shortcuts_equal_each_law(model, law):
         q = pin.neutral(m)
         for j in sm.slosh:
             if scale:
-                q[j.idx_q:j.idx_q + 4] = pin.Quaternion(pin.exp3(scale * rng.normal(size=3))).coeffs() * rng.choice([-1, 1])
+                turn = pin.Quaternion(pin.exp3(scale * rng.normal(size=3))).coeffs()
+                q[j.idx_q:j.idx_q + 4] = turn * rng.choice([-1, 1])
         poses.append(q)
     for q in poses:
         dq, dv = pivot_jacobians(pv, q, nv)
