@@ -35,28 +35,6 @@ TIMING_BUDGET_S = 2.0
 MAX_ROUNDS = 9
 
 
-def mujoco_route(sm, rpm, m, ref: float, converged: bool = False) -> dict | None:
-    """bench_stacks.mujoco_route within this benchmark's budget: steps down to MJ_SMALLEST_DT, runs up
-    to MJ_LONGEST_S (the settled route's doubled run up to twice that); None: not within 0.1% there."""
-    stable = [dt for dt in bs.MJ_STEPS if dt >= MJ_SMALLEST_DT and bs._stable(sm, rpm, m, dt)]
-    durations = [bs.MJ_FIRST_S * 2 ** k for k in range(20) if bs.MJ_FIRST_S * 2 ** k <= 2 * MJ_LONGEST_S]
-    for dt in [x for x in bs.MJ_STEPS if x >= MJ_SMALLEST_DT and stable and x <= stable[0]]:
-        taus = []
-        for d in durations:
-            if d > MJ_LONGEST_S and not (converged and len(taus) == len(durations) - 1):
-                break
-            tau = bs._mj_tau(sm, rpm, m, dt, d)
-            if not math.isfinite(tau):
-                break
-            taus.append(tau)
-            within = [abs(x / ref - 1) <= bs.TOL for x in taus]
-            if converged and len(taus) >= 2 and within[-2] and within[-1]:
-                return {"dt_s": dt, "duration_s": durations[len(taus) - 2], "tau_s": taus[-2]}
-            if not converged and within[-1]:
-                return {"dt_s": dt, "duration_s": d, "tau_s": tau}
-    return None
-
-
 def compare(workdir, kind: str, index: int, rounds_budget: float = TIMING_BUDGET_S) -> dict:
     """One stack: linear and default simulated tau, MuJoCo's two routes, their times side by side."""
     text, rpm = generated.draw(kind, index)
@@ -68,8 +46,9 @@ def compare(workdir, kind: str, index: int, rounds_budget: float = TIMING_BUDGET
         return dict(out, refused=str(e).split(": ", 1)[-1][:160])
     sim = sp.time_constant(sm, rpm, "simulate")
     m = mjcf.compile_model(sm)
-    told = mujoco_route(sm, rpm, m, lin.tau_s)
-    settled = mujoco_route(sm, rpm, m, lin.tau_s, converged=True)
+    budget = {"longest": MJ_LONGEST_S, "smallest_dt": MJ_SMALLEST_DT}
+    told = bs.mujoco_route(sm, rpm, m, lin.tau_s, bs.MJ_FIRST_S, **budget)
+    settled = bs.mujoco_route(sm, rpm, m, lin.tau_s, bs.MJ_FIRST_S, converged=True, **budget)
     calls = {"slosh_pin": lambda: sp.time_constant(sm, rpm, "simulate")}
     if told:
         calls["told"] = lambda: bs._mj_tau(sm, rpm, m, told["dt_s"], told["duration_s"])

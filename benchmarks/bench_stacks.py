@@ -190,19 +190,22 @@ def mujoco_at_accuracy(sm, rpm, m, ref: float, bar: float, first_dt: float, slow
     return None
 
 
-def mujoco_route(sm, rpm, m, ref: float, d0: float, converged: bool = False) -> dict | None:
+def mujoco_route(sm, rpm, m, ref: float, d0: float, converged: bool = False, longest: float = SIM_DURATION,
+                 smallest_dt: float = 0.0) -> dict | None:
     """Largest stable RK4 step, halved until within TOL; the shortest duration (from d0, doubling) within
     TOL. converged: the shortest whose run of twice the duration (at most SIM_DURATION) is within TOL
     too (the fit has settled there, not crossed the answer by luck: on the off-axis slug the 5 s run
-    lands at +0.09%, the 10 s one at +1.3%, 20 s -0.8%, 40 s -0.12%, 80 s and 160 s within)."""
-    stable = [dt for dt in MJ_STEPS if _stable(sm, rpm, m, dt)]
+    lands at +0.09%, the 10 s one at +1.3%, 20 s -0.8%, 40 s -0.12%, 80 s and 160 s within). The
+    search stops at runs of ``longest`` s (the settled route's doubled run beyond it) and steps of
+    ``smallest_dt`` s (benchmark 9's budget); None: not within TOL there."""
+    stable = [dt for dt in MJ_STEPS if dt >= smallest_dt and _stable(sm, rpm, m, dt)]
     if not stable:
         return None
     first = stable[0]
-    durations = [d0 * 2**k for k in range(20) if d0 * 2**k <= 600.0]
+    durations = [d0 * 2**k for k in range(20) if d0 * 2**k <= longest]
     if converged and durations[-1] < SIM_DURATION:
-        durations.append(SIM_DURATION)  # the doubled run of the last one, capped
-    for dt in MJ_STEPS[MJ_STEPS.index(first):]:
+        durations.append(min(2 * durations[-1], SIM_DURATION))  # the doubled run of the last one, capped
+    for dt in [x for x in MJ_STEPS[MJ_STEPS.index(first):] if x >= smallest_dt]:
         taus = []
         for d in durations:
             tau = _mj_tau(sm, rpm, m, dt, d)

@@ -185,7 +185,8 @@ class _Problem:
         model, nv, w = self.model, self.nv, self.w
         axes, v = self.state(q)
         lam, vec, s = axes.moments, axes.axes, axes.spin_index
-        gaps = [float(lam[s] - lam[k]) for k in range(3) if k != s]
+        others = [k for k in range(3) if k != s]  # the transverse axes
+        gaps = [float(lam[s] - lam[k]) for k in others]
         if min(abs(g) for g in gaps) <= SPIN_GAP_RTOL * float(np.abs(lam).max()):
             return self.hessian_differences(q)
         zero = np.zeros(nv)
@@ -197,7 +198,7 @@ class _Problem:
         rigid[3:6] = a
         dia = pin.computeCentroidalDynamicsDerivatives(model, self.axes_data, q, rigid, zero)[0][3:, 6:]
         da = np.zeros((3, nv - 6))
-        for k, gap in zip((k for k in range(3) if k != s), gaps):
+        for k, gap in zip(others, gaps):
             e = vec[:, k]
             da += np.outer(e, e.dot(dia) / gap)
         jcom = pin.jacobianCenterOfMass(model, self.axes_data, q)[:, 6:]

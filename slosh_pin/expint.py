@@ -298,7 +298,11 @@ class ETD4:
 
     def state(self, q: np.ndarray, z: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
         """(q, v) of z at the end of a step of h s that started at base pose q[:7]."""
-        ref = pin.integrate(self.model, np.concatenate((q[:7], self.q_eq[7:])), self._drift_of(h))
+        return self._state_from(np.concatenate((q[:7], self.q_eq[7:])), z, h)
+
+    def _state_from(self, base: np.ndarray, z: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+        """(q, v) of z at h s into a step whose start pose is ``base`` (its joints at q_eq)."""
+        ref = pin.integrate(self.model, base, self._drift_of(h))
         return pin.integrate(self.model, ref, z[self._tangent]), self.v_eq + z[:self.nv]
 
     def step(self, q: np.ndarray, v: np.ndarray, h: float, norm=None) -> tuple[np.ndarray, np.ndarray, float]:
@@ -337,19 +341,21 @@ class ETD4:
         # (d a multiple of the grid: dense snaps each of its marches to the same M(m grid))
         if not m or any(abs(t - (i + 1) * d) > 1e-12 * t for i, t in enumerate(taus)):
             return [self.dense(t) for t in taus]
-        q, h, z0, n0, na, nb, nc = self._last
-        nm2 = na + nb  # twice the quadratic's value at the midpoint (as dense)
-        w = np.concatenate((z0, n0, (-3 * n0 + 2 * nm2 - nc) / h, 2 * (n0 - nm2 + nc) / (h * h)))
+        q, w = self._last[0], self._march_start()
         march = self._march_matrix(m * self.grid)
         base = np.concatenate((q[:7], self.q_eq[7:]))  # the step's start pose, the joints at q_eq
-        n, nv, v_eq, tangent, model = len(self.lin), self.nv, self.v_eq, self._tangent, self.model
-        out = []
+        n, out = len(self.lin), []
         for tau in taus:
             w = march.dot(w)
-            ref = pin.integrate(model, base, self._drift_of(tau))
-            out.append((pin.integrate(model, ref, w[:n][tangent]), v_eq + w[:nv]))
+            out.append(self._state_from(base, w[:n], tau))
         self._march = (taus[-1], w)
         return out
+
+    def _march_start(self) -> np.ndarray:
+        """w = (z, N, N', d2) of the last step at its start (s = 0), from its stages (:meth:`dense`)."""
+        h, z0, n0, na, nb, nc = self._last[1:]
+        nm2 = na + nb  # twice the quadratic's value at the midpoint
+        return np.concatenate((z0, n0, (-3 * n0 + 2 * nm2 - nc) / h, 2 * (n0 - nm2 + nc) / (h * h)))
 
     def _drift_of(self, h: float) -> np.ndarray:
         """The tangent (h xi, 0) of steady spin's drift over h s (cached)."""
@@ -386,13 +392,11 @@ class ETD4:
         same formula with z(s), N(s) and N'(s) = d1 + 2 s d2 in place of z0, N0 and d1 (exact for
         the quadratic N), as one product w(s + d) = M(d) w(s) of w = (z, N, N', d2), so that a
         step's samples need only phi(d L) of the sample interval d."""
-        q, h = self._last[:2]
+        q = self._last[0]
         if self._march is not None and self._march[0] < tau:
             s, w = self._march
-        else:  # from the step's start: w = (z, N, N', d2) at s = 0
-            z0, n0, na, nb, nc = self._last[2:]
-            nm2 = na + nb  # twice the quadratic's value at the midpoint
-            s, w = 0.0, np.concatenate((z0, n0, (-3 * n0 + 2 * nm2 - nc) / h, 2 * (n0 - nm2 + nc) / (h * h)))
+        else:  # from the step's start
+            s, w = 0.0, self._march_start()
         d = tau - s
         m = self._multiple(d)
         d = m * self.grid if m else d  # one cache entry per multiple, whatever the rounding of tau - s
