@@ -166,7 +166,10 @@ class SloshModel:
             p = params.get(j.name, {})
             k = _triple(p["stiffness"], self.source, f"{j.name}.stiffness") if "stiffness" in p else j.stiffness
             c = _triple(p["damping"], self.source, f"{j.name}.damping") if "damping" in p else j.damping
-            new.append(SloshJoint(j.name, j.kind, j.joint_id, j.idx_q, j.idx_v, k, c, j.spring))
+            sj = SloshJoint(j.name, j.kind, j.joint_id, j.idx_q, j.idx_v, k, c, j.spring)
+            if sj.kind == "slug" and "damping" in p:
+                _check_slug_damping(self.source, sj, f"joint {j.name!r} (a slug): damping")
+            new.append(sj)
         return SloshModel(self.name, self.source, self.model, tuple(new), self.link_names)
 
 
@@ -386,6 +389,7 @@ def load_urdf(path: str | Path, name: str | None = None) -> SloshModel:
     for sj in sm.slosh:
         if sj.kind == "slug":
             _check_slug(sm, sj)
+            _check_slug_damping(source, sj, f"<slosh joint={sj.name!r} model='slug'> damping")
     return sm
 
 
@@ -520,6 +524,23 @@ def _check_moving_bodies(sm: SloshModel, body_of_joint: dict[int, str]) -> None:
             raise SloshModelError(
                 f"{sm.source}: {what}: rotational inertia is singular (principal moments "
                 f"{_moments(eig)} kg m^2): a body free to turn needs inertia about every axis{hint}")
+
+
+def _check_slug_damping(source: str, sj: SloshJoint, where: str) -> None:
+    """Refuse per-axis damping on a slug that a spring does not hold on every axis. The damper acts on
+    the joint's rate in the slug's own frame, which turns with the slug; an isotropic sphere free to
+    turn has no preferred orientation, so per-axis values would make its time constant depend on
+    whichever frame the slug happened to start in (Triana's slug with damping (5, 14.38, 30): 121.9,
+    104.4 and 106.0 s at three orientations of the slug's joint frame, where one value gives 116.368 s
+    at all three: tests/test_urdf_convention.py). One value is frame-free (London's slug damper is one
+    coefficient)."""
+    c, k = sj.damping, sj.stiffness
+    if max(c) != min(c) and min(k) <= 0.0:
+        raise SloshModelError(
+            f"{source}: {where}=({', '.join(f'{x:g}' for x in c)}) N m s/rad differs by axis, but the slug "
+            f"is free to turn (stiffness {', '.join(f'{x:g}' for x in k)} N m/rad): the damper acts in the "
+            "slug's own frame, which turns with it, so the time constant would depend on that arbitrary "
+            "frame; give one damping value, or a spring on all three axes")
 
 
 def _check_slug(sm: SloshModel, sj: SloshJoint) -> None:

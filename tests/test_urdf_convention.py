@@ -115,3 +115,52 @@ def test_with_params_validates(triana_pendulum):
     # the original is untouched
     assert triana_pendulum.joint("tank_pivot").damping == (4.569,) * 3
     assert np.isfinite(sp.time_constant(triana_pendulum, 60).tau_s)
+
+
+SLUG = ('<link name="slug"><inertial><mass value="10"/>'
+        '<inertia ixx="1" iyy="1" izz="1"/></inertial></link>')
+SLUG_PIVOT = PIVOT.replace("tank_pivot", "slug_pivot").replace('"bob"', '"slug"')
+
+
+def test_slug_per_axis_damping_refused(tmp_path):
+    """A free slug's damper acts in its own frame, which turns with it: per-axis values are refused,
+    naming the file, the joint and the values."""
+    msg = error(urdf(tmp_path, CORE + SLUG + SLUG_PIVOT +
+                     '<slosh joint="slug_pivot" model="slug" damping="1 2 3"/>'))
+    assert "slug_pivot" in msg and "(1, 2, 3)" in msg and "one damping value" in msg
+
+
+def test_slug_per_axis_damping_refused_when_set(triana_slug):
+    with pytest.raises(SloshModelError, match=r"slug_pivot.*\(5, 14.3836, 14.3836\)") as e:
+        triana_slug.set("slug_pivot.damping.x", 5.0)
+    assert str(triana_slug.source) in str(e.value)
+    assert triana_slug.set("slug_pivot.damping", 5.0).joint("slug_pivot").damping == (5.0, 5.0, 5.0)
+
+
+def test_sprung_slug_may_have_per_axis_damping(tmp_path):
+    """A spring on every axis holds the slug near its joint frame: per-axis damping there means something."""
+    sm = sp.load(urdf(tmp_path, CORE + SLUG + SLUG_PIVOT +
+                      '<slosh joint="slug_pivot" model="slug" stiffness="10 20 30" damping="1 2 3"/>'))
+    assert sm.joint("slug_pivot").damping == (1.0, 2.0, 3.0)
+
+
+def test_free_slug_time_constant_is_frame_free_only_with_one_damping(tmp_path):
+    """Why the refusal: turning a free slug's joint frame (an isotropic sphere about its centre) leaves
+    the physics, and the time constant, unchanged with one damping value; with per-axis values (set here
+    behind the loader's back) the time constant follows the arbitrary frame."""
+    import dataclasses
+    text = open(sp.load("triana_slug").source).read()
+    iso, aniso = [], []
+    for i, rpy in enumerate(("0 0 0", "0.7 0.3 0", "1.5 0 0.4")):
+        t = re.sub(r'(<joint name="slug_pivot".*?<origin xyz="[^"]*") rpy="[^"]*"', rf'\1 rpy="{rpy}"', text,
+                   flags=re.S)
+        p = tmp_path / f"s{i}.urdf"
+        p.write_text(t)
+        sm = sp.load(p)
+        iso.append(sp.time_constant(sm, 60, "linear").tau_s)
+        j = sm.slosh[0]
+        turned = dataclasses.replace(sm, slosh=(dataclasses.replace(j, damping=(5.0, 14.38, 30.0)),))
+        aniso.append(sp.time_constant(turned, 60, "linear").tau_s)
+    assert max(iso) - min(iso) < 1e-9 * iso[0]
+    assert iso[0] == pytest.approx(116.368, abs=1e-3)  # London's slug, as in the README's table
+    assert max(aniso) - min(aniso) > 0.1 * iso[0]  # 104-122 s: the frame decides
