@@ -167,8 +167,8 @@ class SloshModel:
             k = _triple(p["stiffness"], self.source, f"{j.name}.stiffness") if "stiffness" in p else j.stiffness
             c = _triple(p["damping"], self.source, f"{j.name}.damping") if "damping" in p else j.damping
             sj = SloshJoint(j.name, j.kind, j.joint_id, j.idx_q, j.idx_v, k, c, j.spring)
-            if sj.kind == "slug" and "damping" in p:
-                _check_slug_damping(self.source, sj, f"joint {j.name!r} (a slug): damping")
+            if p:
+                _check_free_damping(self, sj, f"joint {j.name!r}: damping")
             new.append(sj)
         return SloshModel(self.name, self.source, self.model, tuple(new), self.link_names)
 
@@ -389,7 +389,7 @@ def load_urdf(path: str | Path, name: str | None = None) -> SloshModel:
     for sj in sm.slosh:
         if sj.kind == "slug":
             _check_slug(sm, sj)
-            _check_slug_damping(source, sj, f"<slosh joint={sj.name!r} model='slug'> damping")
+        _check_free_damping(sm, sj, f"<slosh joint={sj.name!r} model={sj.kind!r}> damping")
     return sm
 
 
@@ -526,21 +526,59 @@ def _check_moving_bodies(sm: SloshModel, body_of_joint: dict[int, str]) -> None:
                 f"{_moments(eig)} kg m^2): a body free to turn needs inertia about every axis{hint}")
 
 
-def _check_slug_damping(source: str, sj: SloshJoint, where: str) -> None:
-    """Refuse per-axis damping on a slug that a spring does not hold on every axis. The damper acts on
-    the joint's rate in the slug's own frame, which turns with the slug; an isotropic sphere free to
-    turn has no preferred orientation, so per-axis values would make its time constant depend on
-    whichever frame the slug happened to start in (Triana's slug with damping (5, 14.38, 30): 121.9,
-    104.4 and 106.0 s at three orientations of the slug's joint frame, where one value gives 116.368 s
-    at all three: tests/test_urdf_convention.py). One value is frame-free (London's slug damper is one
-    coefficient)."""
+#: Damping values and principal moments closer than this (relative), and a CM closer than this (m)
+#: to its pivot, count as equal (:func:`_check_free_damping`, :func:`_sphere_at_pivot`).
+SAME_RTOL = 1e-9
+
+
+def _sphere_at_pivot(sm: SloshModel, sj: SloshJoint) -> bool:
+    """True when the joint's body is a sphere turning about its own centre: no slosh body below it, CM
+    at the pivot, isotropic inertia (a slug, whatever its ``model`` label says)."""
+    if [i for i in range(1, sm.model.njoints) if sj.joint_id in sm.model.supports[i]] != [sj.joint_id]:
+        return False
+    inertia = sm.model.inertias[sj.joint_id]
+    moments = np.linalg.eigvalsh(inertia.inertia)
+    return bool(np.linalg.norm(inertia.lever) <= SAME_RTOL
+                and moments.max() - moments.min() <= SAME_RTOL * max(1.0, moments.max()))
+
+
+def _damping_problem(c: tuple, free: list[int]) -> tuple | None:
+    """None when turns about the ``free`` axes leave the per-axis damping ``c`` as it is (no free axis;
+    one free axis and equal values on the other two; two or more free axes and one value); else the
+    axes whose damping such a turn mixes."""
+    def same(x: float, y: float) -> bool:
+        return abs(x - y) <= SAME_RTOL * max(abs(x), abs(y))
+    if len(free) == 1:
+        a, b = (i for i in range(3) if i != free[0])
+        return None if same(c[a], c[b]) else (a, b)
+    return None if not free or (same(c[0], c[1]) and same(c[1], c[2])) else (0, 1, 2)
+
+
+def _check_free_damping(sm: SloshModel, sj: SloshJoint, where: str) -> None:
+    """Refuse per-axis damping that a sphere turning about its centre (:func:`_sphere_at_pivot`) would
+    carry round with it. The damper acts on the joint's rate in the body's own frame, which turns with
+    the sphere about any axis its spring leaves free (stiffness 0): it has no preferred orientation
+    there, so damping that a turn about a free axis changes would make its time constant depend on
+    whichever frame it happened to start in (Triana's slug with damping (5, 14.38, 30): 121.9, 104.4
+    and 106.0 s at three orientations of the slug's joint frame, where one value gives 116.368 s at all
+    three: tests/test_urdf_convention.py). Allowed: one value (London's slug damper is one
+    coefficient), springs on all three axes, or with one free axis equal values on the other two. (An
+    axisymmetric pendulum is as free to twist about its axis when unsprung there; its per-axis swing
+    damping is left to the user: docs/urdf.md.)"""
     c, k = sj.damping, sj.stiffness
-    if max(c) != min(c) and min(k) <= 0.0:
-        raise SloshModelError(
-            f"{source}: {where}=({', '.join(f'{x:g}' for x in c)}) N m s/rad differs by axis, but the slug "
-            f"is free to turn (stiffness {', '.join(f'{x:g}' for x in k)} N m/rad): the damper acts in the "
-            "slug's own frame, which turns with it, so the time constant would depend on that arbitrary "
-            "frame; give one damping value, or a spring on all three axes")
+    free = [i for i in range(3) if k[i] <= 0.0]
+    mixed = _damping_problem(c, free)
+    if mixed is None or not _sphere_at_pivot(sm, sj):  # (the cheap test first: set() runs it per study point)
+        return
+    names, stiff = "xyz", ", ".join(f"{x:g}" for x in k)
+    turn = (f"free to turn about {names[free[0]]} (stiffness {stiff} N m/rad), which mixes its "
+            f"{names[mixed[0]]} and {names[mixed[1]]} damping" if len(free) == 1 else
+            f"free to turn (stiffness {stiff} N m/rad)")
+    raise SloshModelError(
+        f"{sm.source}: {where}=({', '.join(f'{x:g}' for x in c)}) N m s/rad differs by axis, but the body "
+        f"(a sphere about its pivot) is {turn}: the damper acts in the body's own frame, which turns with "
+        "it, so the time constant would depend on that arbitrary frame; give one damping value (or equal "
+        "values on the axes a turn about the free axis mixes), or springs on all three axes")
 
 
 def _check_slug(sm: SloshModel, sj: SloshJoint) -> None:

@@ -30,11 +30,11 @@ def cli(capsys, *args):
 
 def test_tied_grid_sweep_writes_a_tidy_table(three, tmp_path, capsys):
     rc, out, err = cli(capsys, "sweep", three, "--vary", "pivot_*.damping=2,16", "--vary", "rpm=55,65",
-                       "--set", "slug_pivot.damping.xy=4", "--workers", "1", "--out", tmp_path)
+                       "--set", "slug_pivot.damping=4", "--workers", "1", "--out", tmp_path)
     assert rc == 0, err
     rows = list(csv.DictReader(open(tmp_path / "sweep_pivot_ALL-damping_rpm.csv")))
     assert len(rows) == 4 and {"tau_s", "tau_err_s", "frequency_rad_s", "deflection_deg", "error"} <= set(rows[0])
-    sm = sp.load(three).set({"slug_pivot.damping.xy": 4.0})
+    sm = sp.load(three).set({"slug_pivot.damping": 4.0})
     for r in rows:
         ref = sp.time_constant(sm.set("pivot_*.damping", float(r["pivot_*.damping"])), float(r["rpm"])).tau_s
         assert float(r["tau_s"]) == pytest.approx(ref, rel=1e-9)

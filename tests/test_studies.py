@@ -53,8 +53,10 @@ def hand_loop_worst(three_tank):
 def test_the_language(three_tank, triana_pendulum):
     sm = three_tank.set("pivot_*.damping", 7.0)
     assert [j.damping for j in sm.slosh] == [(7.0,) * 3, (7.0,) * 3, (6.0,) * 3]
-    sm = three_tank.set({"pivot_px.stiffness.xy": "1,2", "slug_pivot.damping.z": 9})
-    assert sm.joint("pivot_px").stiffness == (1.0, 2.0, 0.0) and sm.joint("slug_pivot").damping == (6, 6, 9)
+    sm = three_tank.set({"pivot_px.stiffness.xy": "1,2", "pivot_mx.damping.z": 9})
+    assert sm.joint("pivot_px").stiffness == (1.0, 2.0, 0.0) and sm.joint("pivot_mx").damping == (3, 3, 9)
+    with pytest.raises(SloshModelError, match="slug_pivot.*damping=\\(6, 6, 9\\).*free to turn"):
+        three_tank.set("slug_pivot.damping.z", 9)  # a free slug's damper has no axes (tests/test_urdf_convention.py)
     # the old keyword spelling is the same thing
     assert triana_pendulum.with_params(tank_pivot_damping=3.0).slosh == triana_pendulum.set(
         "tank_pivot.damping", 3.0).slosh

@@ -137,6 +137,23 @@ def test_slug_per_axis_damping_refused_when_set(triana_slug):
     assert triana_slug.set("slug_pivot.damping", 5.0).joint("slug_pivot").damping == (5.0, 5.0, 5.0)
 
 
+def test_per_axis_damping_on_a_sphere_follows_its_free_axes(tmp_path, triana_slug):
+    """The rule is about the body, not its label: a sphere about its pivot declared as a pendulum is
+    checked too; with one free axis, equal damping on the two axes a turn about it mixes is allowed;
+    taking a spring away is checked as setting a damping is; values equal to rounding are one value."""
+    msg = error(urdf(tmp_path, CORE + SLUG + SLUG_PIVOT +
+                     '<slosh joint="slug_pivot" model="pendulum" damping="1 2 3"/>'))
+    assert "model='pendulum'" in msg and "(1, 2, 3)" in msg
+    held_xy = triana_slug.set({"slug_pivot.stiffness.xy": 10.0, "slug_pivot.damping": "5 5 30"})
+    assert held_xy.joint("slug_pivot").damping == (5.0, 5.0, 30.0)
+    with pytest.raises(SloshModelError, match=r"free to turn about z .* mixes its x and y damping"):
+        triana_slug.set({"slug_pivot.stiffness.xy": 10.0, "slug_pivot.damping": "5 6 30"})
+    held = triana_slug.set({"slug_pivot.stiffness": 10.0, "slug_pivot.damping": "5 6 30"})
+    with pytest.raises(SloshModelError, match=r"\(5, 6, 30\)"):
+        held.set("slug_pivot.stiffness", 0.0)
+    assert triana_slug.set("slug_pivot.damping", (2.0, 2.0, 2.0 * (1 + 1e-12))).joint("slug_pivot").damping[2] > 2.0
+
+
 def test_sprung_slug_may_have_per_axis_damping(tmp_path):
     """A spring on every axis holds the slug near its joint frame: per-axis damping there means something."""
     sm = sp.load(urdf(tmp_path, CORE + SLUG + SLUG_PIVOT +
