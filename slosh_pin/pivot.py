@@ -159,6 +159,17 @@ def pivot_torque(pv: Pivots, q: np.ndarray, v: np.ndarray, nv: int, out: np.ndar
     return tau
 
 
+def native_torque(pv: Pivots):
+    """(kernel, table) when :func:`pivot_torque` would run the C kernel (slosh_pin.kernels) for ``pv``:
+    ``kernel(q, v, table, out)`` writes the joints' torques into a zeroed out, bit-equal to
+    :func:`pivot_torque`, and raises BufferError / TypeError / ValueError on arrays it cannot read (a
+    caller then falls back to :func:`pivot_torque`); None when another path serves ``pv``. For a hot
+    loop that calls the kernel itself, without :func:`pivot_torque`'s dispatch."""
+    if native is None or not pv.fast or len(pv.scalars) >= VECTORISE_FROM:
+        return None
+    return native.pivot_torque, pv.table
+
+
 def pivot_torque_reference(pv: Pivots, q: np.ndarray, v: np.ndarray, nv: int) -> np.ndarray:
     """The straightforward per-joint form of :func:`pivot_torque` (``pin.log3`` / ``pin.Jlog3``, or the
     Euler-angle law where a joint asks for it)."""

@@ -120,3 +120,23 @@ def test_kernels_raise_what_python_raises_on_a_diverged_state():
     out = np.empty(3)
     kernels.native.jr_inv_rows(u, rate, out)
     assert np.isnan(out).all() == np.isnan(jr_inv_apply3(*u, *rate)).all()
+
+
+@needs_c
+def test_dynamics_binds_the_kernel_bit_equal_and_pickles(triana_pendulum):
+    """Dynamics calls the C kernel itself (no pivot_torque dispatch per stage): the same bits as the
+    dispatching method, on contiguous and strided states (the fallback), and after a pickle round trip
+    (studies send models to worker processes)."""
+    import pickle
+    from slosh_pin.dynamics import Dynamics
+    dyn = Dynamics(triana_pendulum)
+    assert "acceleration" in vars(dyn)  # the bound kernel path, not the method
+    rng = np.random.default_rng(5)
+    for quat in _quaternions(rng, 40):
+        q = np.concatenate([[0.1, -0.2, 0.3], pin.Quaternion(rng.normal(size=4)).normalized().coeffs(), quat])
+        v = rng.normal(size=2 * dyn.model.nv)[::2]  # strided: the kernel refuses it, the Python path runs
+        want = Dynamics.acceleration(dyn, q, v.copy())
+        assert np.array_equal(dyn.acceleration(q, v.copy()), want)
+        assert np.array_equal(dyn.acceleration(q, v), want)
+    again = pickle.loads(pickle.dumps(dyn))
+    assert np.array_equal(again.acceleration(q, v.copy()), want)
