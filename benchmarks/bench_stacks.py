@@ -242,12 +242,15 @@ def stage_costs(workdir, repeats: int) -> dict:
             def call():
                 pivot.native = integrate.native = None
                 try:
-                    fn()
+                    return fn()
                 finally:
                     pivot.native = integrate.native = kernels.native
             return call
-        calls["Dynamics.acceleration, pure Python"] = pure(calls["Dynamics.acceleration"])
-        calls["etd4 stage N(z), pure Python"] = pure(calls["etd4 stage N(z)"])
+        # a Dynamics binds its kernel when it is made (Dynamics.__init__): made with the kernels off
+        pdyn = pure(lambda: Dynamics(sm))()
+        petd = ETD4(sm.model, pdyn.acceleration, eq.q, eq.v, deviation_matrix(lin.a, eq.v[:6]))
+        calls["Dynamics.acceleration, pure Python"] = pure(lambda: pdyn.acceleration(q, v))
+        calls["etd4 stage N(z), pure Python"] = pure(lambda: petd.remainder(z))
     t = time_interleaved(calls, repeats, inner={k: 2000 for k in calls})
     return {k: v["median"] for k, v in t.items()}
 

@@ -562,23 +562,28 @@ def _check_free_damping(sm: SloshModel, sj: SloshJoint, where: str) -> None:
     whichever frame it happened to start in (Triana's slug with damping (5, 14.38, 30): 121.9, 104.4
     and 106.0 s at three orientations of the slug's joint frame, where one value gives 116.368 s at all
     three: tests/test_urdf_convention.py). Allowed: one value (London's slug damper is one
-    coefficient), springs on all three axes, or with one free axis equal values on the other two. (An
-    axisymmetric pendulum is as free to twist about its axis when unsprung there; its per-axis swing
-    damping is left to the user: docs/urdf.md.)"""
+    coefficient), springs on all three axes, or with one free axis equal values on the other two. Not
+    checked (docs/urdf.md): an axisymmetric pendulum unsprung about its axis, as free to twist there,
+    and a sphere's springs on some axes only, whose remaining springs point differently in the tank at
+    each pose along the free axes."""
     c, k = sj.damping, sj.stiffness
     free = [i for i in range(3) if k[i] <= 0.0]
     mixed = _damping_problem(c, free)
     if mixed is None or not _sphere_at_pivot(sm, sj):  # (the cheap test first: set() runs it per study point)
         return
     names, stiff = "xyz", ", ".join(f"{x:g}" for x in k)
-    turn = (f"free to turn about {names[free[0]]} (stiffness {stiff} N m/rad), which mixes its "
-            f"{names[mixed[0]]} and {names[mixed[1]]} damping" if len(free) == 1 else
-            f"free to turn (stiffness {stiff} N m/rad)")
+    if len(free) == 1:
+        turn = (f"free to turn about {names[free[0]]} (stiffness {stiff} N m/rad), which mixes its "
+                f"{names[mixed[0]]} and {names[mixed[1]]} damping")
+        fix = (f"equal {names[mixed[0]]} and {names[mixed[1]]} values, one value, or springs on all three "
+               "axes")
+    else:
+        turn = f"free to turn about {' and '.join(names[i] for i in free)} (stiffness {stiff} N m/rad)"
+        fix = "one damping value, or springs on at least two axes"
     raise SloshModelError(
         f"{sm.source}: {where}=({', '.join(f'{x:g}' for x in c)}) N m s/rad differs by axis, but the body "
         f"(a sphere about its pivot) is {turn}: the damper acts in the body's own frame, which turns with "
-        "it, so the time constant would depend on that arbitrary frame; give one damping value (or equal "
-        "values on the axes a turn about the free axis mixes), or springs on all three axes")
+        f"it, so the time constant would depend on that arbitrary frame; give {fix}")
 
 
 def _check_slug(sm: SloshModel, sj: SloshJoint) -> None:
