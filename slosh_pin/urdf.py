@@ -531,15 +531,24 @@ def _check_moving_bodies(sm: SloshModel, body_of_joint: dict[int, str]) -> None:
 SAME_RTOL = 1e-9
 
 
+def _sphere_shape(sm: SloshModel, sj: SloshJoint) -> tuple[bool, float, np.ndarray]:
+    """(whether the joint carries other slosh bodies, its body's CM distance from the pivot in m, its
+    principal moments in kg m^2): what makes a sphere turning about its centre (:func:`_check_slug`,
+    :func:`_sphere_at_pivot`)."""
+    carries = [i for i in range(1, sm.model.njoints) if sj.joint_id in sm.model.supports[i]] != [sj.joint_id]
+    inertia = sm.model.inertias[sj.joint_id]
+    return carries, float(np.linalg.norm(inertia.lever)), np.linalg.eigvalsh(inertia.inertia)
+
+
+def _isotropic(moments: np.ndarray) -> bool:
+    return bool(moments.max() - moments.min() <= SAME_RTOL * max(1.0, moments.max()))
+
+
 def _sphere_at_pivot(sm: SloshModel, sj: SloshJoint) -> bool:
     """True when the joint's body is a sphere turning about its own centre: no slosh body below it, CM
     at the pivot, isotropic inertia (a slug, whatever its ``model`` label says)."""
-    if [i for i in range(1, sm.model.njoints) if sj.joint_id in sm.model.supports[i]] != [sj.joint_id]:
-        return False
-    inertia = sm.model.inertias[sj.joint_id]
-    moments = np.linalg.eigvalsh(inertia.inertia)
-    return bool(np.linalg.norm(inertia.lever) <= SAME_RTOL
-                and moments.max() - moments.min() <= SAME_RTOL * max(1.0, moments.max()))
+    carries, lever, moments = _sphere_shape(sm, sj)
+    return not carries and lever <= SAME_RTOL and _isotropic(moments)
 
 
 def _damping_problem(c: tuple, free: list[int]) -> tuple | None:
@@ -588,18 +597,15 @@ def _check_free_damping(sm: SloshModel, sj: SloshJoint, where: str) -> None:
 
 def _check_slug(sm: SloshModel, sj: SloshJoint) -> None:
     """A slug is a sphere spinning about its centre: CM at the pivot, isotropic inertia."""
-    inertia = sm.model.inertias[sj.joint_id]
-    subtree = [i for i in range(1, sm.model.njoints) if sj.joint_id in sm.model.supports[i]]
-    if subtree != [sj.joint_id]:
+    carries, lever, moments = _sphere_shape(sm, sj)
+    if carries:
         raise SloshModelError(f"{sm.source}: <slosh joint={sj.name!r} model='slug'>: a slug cannot carry "
                               "other slosh bodies")
-    lever = inertia.lever
-    if np.linalg.norm(lever) > 1e-9:
+    if lever > SAME_RTOL:
         raise SloshModelError(
             f"{sm.source}: <slosh joint={sj.name!r} model='slug'>: the slug's CM is "
-            f"{np.linalg.norm(lever):.6g} m from its pivot (must be at the pivot)")
-    moments = np.linalg.eigvalsh(inertia.inertia)
-    if moments.max() - moments.min() > 1e-9 * max(1.0, moments.max()):
+            f"{lever:.6g} m from its pivot (must be at the pivot)")
+    if not _isotropic(moments):
         raise SloshModelError(
             f"{sm.source}: <slosh joint={sj.name!r} model='slug'>: slug inertia is not isotropic "
             f"(principal moments {', '.join(f'{m:.6g}' for m in moments)} kg m^2)")
