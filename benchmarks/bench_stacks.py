@@ -246,9 +246,10 @@ def stage_costs(workdir, repeats: int) -> dict:
                 finally:
                     pivot.native = integrate.native = kernels.native
             return call
-        # a Dynamics binds its kernel when it is made (Dynamics.__init__): made with the kernels off
+        # a Dynamics and an ETD4 bind their kernels when made (Dynamics.__init__, LieChart.joints_kernel):
+        # made with the kernels off
         pdyn = pure(lambda: Dynamics(sm))()
-        petd = ETD4(sm.model, pdyn.acceleration, eq.q, eq.v, deviation_matrix(lin.a, eq.v[:6]))
+        petd = pure(lambda: ETD4(sm.model, pdyn.acceleration, eq.q, eq.v, deviation_matrix(lin.a, eq.v[:6])))()
         calls["Dynamics.acceleration, pure Python"] = pure(lambda: pdyn.acceleration(q, v))
         calls["etd4 stage N(z), pure Python"] = pure(lambda: petd.remainder(z))
     t = time_interleaved(calls, repeats, inner={k: 2000 for k in calls})

@@ -189,10 +189,13 @@ class ETD4:
     order = 3
 
     def __init__(self, model: pin.Model, accel, q_eq: np.ndarray, v_eq: np.ndarray, lin: np.ndarray,
-                 grid: float = 0.0):
+                 grid: float = 0.0, tables: dict | None = None):
         self.model, self.accel = model, accel
         self.grid = float(grid)  # s: phi at multiples of it come from phi(grid) (psi_multiple)
-        self._psi: dict = {}  # m -> psi_k(m grid), k = 0..3, stacked (psi_multiple)
+        # the matrices made of phi(t L) alone, kept in ``tables`` when given (one dict per (L, grid):
+        # slosh_pin.steady.SteadySpin.exponential_tables), so that later runs with the same L reuse them
+        tables = {} if tables is None else tables
+        self._psi: dict = tables.setdefault("psi_multiple", {})  # m -> psi_k(m grid), k = 0..3, stacked
         self.q_eq, self.v_eq = np.asarray(q_eq, float), np.asarray(v_eq, float)
         self.xi = self.v_eq[:6].copy()
         self.xi_motion = pin.Motion(self.xi)
@@ -201,12 +204,14 @@ class ETD4:
         if self.lin.shape != (2 * self.nv, 2 * self.nv):
             raise ValueError(f"L must be {2 * self.nv} x {2 * self.nv}, got {self.lin.shape}")
         self.chart = LieChart(model)
+        self._joints = self.chart.joints_kernel()
         self._dq = np.zeros(self.nv)  # the joints' chart step from q_eq (its base entries stay zero)
-        self._cache: dict[float, _Coefficients] = {}
-        self._phi: dict[float, np.ndarray] = {}  # tau -> psi(tau)
+        self._dq_joints = self._dq[6:]
+        self._cache: dict[float, _Coefficients] = tables.setdefault("coefficients", {})
+        self._phi: dict[float, np.ndarray] = tables.setdefault("psi", {})  # tau -> psi(tau)
         self.evaluations = 0
         self._last = None  # (q, h, z0, N0, Na, Nb, Nc) of the last step, for dense output
-        self._dense: dict[float, np.ndarray] = {}  # d -> the dense output's march matrix M(d)
+        self._dense: dict[float, np.ndarray] = tables.setdefault("march", {})  # d -> the dense output's M(d)
         self._march = None
         self._drift: dict[float, np.ndarray] = {}  # h -> the steady-spin drift (h xi, 0) of state()
         # z = (v - v_eq, u_j, u_b) -> the tangent (u_b, u_j) of pin.integrate, as one gather
@@ -267,33 +272,38 @@ class ETD4:
             c = self._cache[h] = _Coefficients(self.psi(h), self.psi(0.5 * h), h)
         return c
 
-    def rhs(self, z: np.ndarray) -> np.ndarray:
-        """F(z) = dz/dt (module doc): (dv/dt, Jr(u_j)^-1 v_j, Jr(u_b)^-1 (v_b - exp(u_b)^-1 xi))."""
-        nv = self.nv
+    def rhs(self, z: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """F(z) = dz/dt (module doc): (dv/dt, Jr(u_j)^-1 v_j, Jr(u_b)^-1 (v_b - exp(u_b)^-1 xi)), into
+        ``out`` (2 nv,) when given."""
+        nv, nj = self.nv, 2 * self.nv - 6
         self.evaluations += 1
-        v = self.v_eq + z[:nv]
-        dq = self._dq
-        dq[6:] = z[nv:2 * nv - 6]
-        q = pin.integrate(self.model, self.q_eq, dq)
-        base = pin.exp6(z[2 * nv - 6:])  # one exponential serves the drift and the base's chart
-        out = np.empty(2 * nv)
+        v = z[:nv] + self.v_eq
+        dq = self._dq_joints
+        dq[:] = z[nv:nj]
+        q = pin.integrate(self.model, self.q_eq, self._dq)
+        base = pin.exp6(z[nj:])  # one exponential serves the drift and the base's chart
+        if out is None:
+            out = np.empty(2 * nv)
         out[:nv] = self.accel(q, v)
-        self.chart.joints(dq[6:], v[6:], out[nv:2 * nv - 6])
-        out[2 * nv - 6:] = pin.Jlog6(base).dot(v[:6] - base.actInv(self.xi_motion).vector)
+        self._joints(dq, v[6:], out[nv:nj])
+        out[nj:] = pin.Jlog6(base).dot(v[:6] - base.actInv(self.xi_motion).vector)
         return out
 
-    def remainder(self, z: np.ndarray) -> np.ndarray:
-        """N(z) = F(z) - L z."""
-        out = self.rhs(z)
+    def remainder(self, z: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """N(z) = F(z) - L z, into ``out`` when given."""
+        out = self.rhs(z, out)
         out -= self.lin.dot(z)
         return out
 
     def deviation(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """z of the state (q, v) (u_b = 0: the chart is reset at every step)."""
+        return self._deviation_into(q, v, np.empty(2 * self.nv))
+
+    def _deviation_into(self, q: np.ndarray, v: np.ndarray, z: np.ndarray) -> np.ndarray:
         nv = self.nv
-        z = np.zeros(2 * nv)
-        z[:nv] = v - self.v_eq
+        np.subtract(v, self.v_eq, out=z[:nv])
         z[nv:2 * nv - 6] = pin.difference(self.model, self.q_eq, q)[6:]
+        z[2 * nv - 6:] = 0.0
         return z
 
     def state(self, q: np.ndarray, z: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
@@ -310,16 +320,22 @@ class ETD4:
         (3, n); without norm the ratio is the 2-norm of err."""
         c = self.coefficients(h)
         n = len(self.lin)
-        z0 = self.deviation(q, v)
-        n0 = self.remainder(z0)
+        # the stages (z0, N0, Na, Nb, Nc) side by side in one new array: the final product reads them
+        # as one vector, and dense output keeps them (a new array a step: a rejected step's stages never
+        # overwrite the last accepted step's)
+        stages = np.empty(5 * n)
+        z0, n0, na, nb, nc = stages[:n], stages[n:2 * n], stages[2 * n:3 * n], stages[3 * n:4 * n], stages[4 * n:]
+        self._deviation_into(q, v, z0)
+        remainder = self.remainder
+        remainder(z0, n0)
         e2z = c.e2.dot(z0)
         a = e2z + c.q.dot(n0)
-        na = self.remainder(a)
-        nb = self.remainder(e2z + c.q.dot(na))
-        nc = self.remainder(c.stage_c.dot(np.concatenate((a, nb, n0))))
+        remainder(a, na)
+        remainder(e2z + c.q.dot(na), nb)
+        remainder(c.stage_c.dot(np.concatenate((a, nb, n0))), nc)
         rows = np.empty(3 * n)  # (z0, err, z1), the norm's rows
         rows[:n] = z0
-        np.dot(c.final, np.concatenate((z0, n0, na, nb, nc)), out=rows[n:])
+        np.dot(c.final, stages, out=rows[n:])
         z1 = rows[2 * n:]
         q1, v1 = self.state(q, z1, h)
         self._last = (q, h, z0, n0, na, nb, nc)  # (d1, d2 of the stages' quadratic: on a dense call)

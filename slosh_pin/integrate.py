@@ -74,6 +74,14 @@ class LieChart:
         self.joints(u[6:], v[6:], out[6:])
         return out
 
+    def joints_kernel(self):
+        """:meth:`joints` as one callable ``f(u, v, out)`` for a hot loop that owns its arrays (contiguous
+        float64): the C kernel itself when :meth:`joints` would call it (bit-equal, without its dispatch),
+        else :meth:`joints`. Bound when asked for: switching ``native`` off afterwards does not reach it."""
+        if native is not None and 0 < self.n < VECTORISE_FROM:
+            return native.jr_inv_rows
+        return self.joints
+
     def joints(self, u: np.ndarray, v: np.ndarray, out: np.ndarray) -> None:
         """The joints' block: out = Jr(u_j)^-1 v_j for every spherical joint (u, v, out: 3 per joint)."""
         if self.n >= VECTORISE_FROM:

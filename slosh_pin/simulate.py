@@ -421,7 +421,8 @@ def _stepper(spin: SteadySpin, name, lin, eq, dt, rtol, duration, sample):
     tol = Tolerance(rtol or DEFAULT_RTOL, model.nv, w, float(np.linalg.norm(eq.v)),
                     ATOL_FRACTION * (rtol or DEFAULT_RTOL))
     if name == "etd4":
-        etd = ETD4(model, dyn.acceleration, eq.q, eq.v, deviation_matrix(lin.a, eq.v[:6]), grid=sample / 2)
+        lmat, grid = deviation_matrix(lin.a, eq.v[:6]), sample / 2
+        etd = ETD4(model, dyn.acceleration, eq.q, eq.v, lmat, grid=grid, tables=spin.exponential_tables(lmat, grid))
         clock = StepLadder(sample, duration, etd.order, ETD_HIGHEST)
         # from the sample interval up, climbing only on a small error ratio: etd4's O(h^3) estimate dips at
         # some longer steps (measured: 0.78 at a one-spin step whose actual error was 7x the tolerance, on

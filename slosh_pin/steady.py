@@ -179,6 +179,13 @@ class SteadySpin:
         p, h = self.dynamics.momentum(eq.q, eq.v)
         return self.dynamics.energy(eq.q, eq.v), p, float(np.linalg.norm(h))
 
+    def exponential_tables(self, lin: np.ndarray, grid: float) -> dict:
+        """A dict that etd4 (:class:`slosh_pin.expint.ETD4`, ``tables=``) keeps its phi-functions and step
+        matrices in, one per (L, grid): they depend on nothing else, so the runs of one time constant on
+        this steady spin (the amplitude's second run, a retry at a tighter rtol) compute them once."""
+        tables = self.__dict__.setdefault("_exponential_tables", {})
+        return tables.setdefault((float(grid), lin.shape, lin.tobytes()), {})
+
     @cached_property
     def axes_length(self) -> float:
         """A length of the stack (m): sqrt(trace(I) / mass), for comparing linear with angular momentum."""

@@ -189,3 +189,23 @@ def test_a_second_run_too_near_the_first_amplitude_is_not_used_and_says_so(tippe
     assert "second run meant to measure the finite-amplitude bias" in sim.warning
     # the first run's own answer, off as in the first test: the warning is what keeps it honest
     assert abs(sim.tau_s - lin.tau_s) > 3 * sim.tau_err_s
+
+
+def test_the_second_run_reuses_the_first_runs_exponential_tables(tipped, monkeypatch):
+    """The amplitude's second run has the same L and sample grid as the first, so etd4's phi-functions
+    and step matrices come from the first run's tables (slosh_pin.steady.SteadySpin.exponential_tables):
+    one phi-function evaluation of the grid for both runs instead of one each, and the same tau, bit
+    for bit, as with a fresh table for every run."""
+    from slosh_pin import expint
+    from slosh_pin.steady import SteadySpin
+    sm, _, shared = tipped
+    assert shared.amplitude is not None  # two runs (the extrapolation)
+    calls = []
+    real = expint.phi_functions
+    monkeypatch.setattr(expint, "phi_functions", lambda *a, **k: calls.append(1) or real(*a, **k))
+    again = sp.time_constant(sm, RPM, "simulate")
+    once = len(calls)
+    monkeypatch.setattr(SteadySpin, "exponential_tables", lambda self, lin, grid: {})
+    fresh = sp.time_constant(sm, RPM, "simulate")
+    assert once >= 1 and len(calls) - once > once  # the fresh tables compute the grid's phi again
+    assert again.tau_s == fresh.tau_s == shared.tau_s and again.tau_err_s == fresh.tau_err_s

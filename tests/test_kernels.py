@@ -140,3 +140,28 @@ def test_dynamics_binds_the_kernel_bit_equal_and_pickles(triana_pendulum):
         assert np.array_equal(dyn.acceleration(q, v), want)
     again = pickle.loads(pickle.dumps(dyn))
     assert np.array_equal(again.acceleration(q, v.copy()), want)
+
+
+@needs_c
+def test_etd4_binds_the_chart_kernel_bit_equal(triana_pendulum, monkeypatch):
+    """ETD4 calls the joints' chart kernel itself (LieChart.joints_kernel): its stages are the same bits
+    as an ETD4 made with the kernels off (LieChart.joints' Python path), from states 1e-6 to 1 rad off
+    steady spin."""
+    from slosh_pin.expint import ETD4, deviation_matrix
+    lin = sp.linearize(triana_pendulum, 60.0)
+    eq = lin.equilibrium
+    model = triana_pendulum.model
+
+    def make():
+        from slosh_pin.dynamics import Dynamics
+        return ETD4(model, Dynamics(triana_pendulum).acceleration, eq.q, eq.v, deviation_matrix(lin.a, eq.v[:6]))
+    fast = make()
+    assert fast._joints is kernels.native.jr_inv_rows
+    monkeypatch.setattr(pivot, "native", None)
+    monkeypatch.setattr(integrate, "native", None)
+    slow = make()
+    assert slow._joints == slow.chart.joints
+    rng = np.random.default_rng(11)
+    for scale in (1e-6, 1e-3, 1.0):
+        z = scale * rng.normal(size=2 * model.nv)
+        assert np.array_equal(fast.remainder(z), slow.remainder(z))
