@@ -41,6 +41,15 @@ STIFF_RATIO = 10.0
 #: energy and momentum of undamped runs stay within 1e-8 over 1000 s (tests/test_conservation.py).
 DEFAULT_RTOL = 1e-4
 
+#: The tolerance of a run given neither dt nor rtol (rk8; a stiff stack's etd4 keeps DEFAULT_RTOL):
+#: tighter than the time constants', whose short runs measure their own integration error, because a
+#: long run's angular momentum adds up every step's error. 3000 s of the bundled models from 1 deg:
+#: |H| within 3e-8 at 8, 4 and 1 samples per spin (steps up to one sample interval, 0.125-1 s); at
+#: 1e-4 and 1e-5, 4 and 1 samples per spin let rk8 take 0.25-0.5 s steps and |H| drifted past
+#: MOMENTUM_RTOL within 340-2500 s (session 13). At 8 samples per spin it costs the same as 1e-4
+#: (steps of one sample interval either way): 3.6x fewer steps than rk8's old fixed default.
+SIMULATE_RTOL = 1e-6
+
 #: etd4 and adaptive rk8 hold each step's error below rtol times the deviation from steady spin plus
 #: ATOL_FRACTION rtol times the steady-spin state (|v_eq|): the deviation keeps the growth rate right, the absolute part
 #: keeps energy and momentum within the health tolerances of long runs with large nutation.
@@ -63,6 +72,11 @@ def default_step(spin: SteadySpin, integrator: str = "rk8") -> float:
 
 #: A run longer than this many steps is refused up front (1e8 steps of ~0.3 ms: over 8 hours).
 MAX_STEPS = 10**8
+#: A run whose history (allocated up front, every sample's state, energy, momenta and joint angles) would
+#: take more than this many bytes is refused up front too: an error-controlled run has no step count to
+#: refuse, and 1e12 s of it once asked numpy for 58 TiB (4 GiB: 1.3e7 samples of a one-tank stack, 18
+#: days of simulated time at 60 rpm and 8 samples per spin).
+MAX_HISTORY_BYTES = 4 * 2**30
 
 #: Health checks of every run (see docs/hardening.md, "Numerical health"). A run that breaks one stops with a
 #: SloshModelError saying when (t, step) and what, instead of returning garbage. The limits are far
@@ -247,12 +261,15 @@ def simulate(sm: SloshModel, rpm: float = 60.0, nutation_deg: float = 1.0, durat
              stop=None, start: str = "rate") -> History:
     """Simulate ``duration`` s of free spin from a ``nutation_deg`` initial nutation at ``rpm``.
 
-    dt: a fixed integrator step (s); default: rk8 at :func:`default_step`, or (on a stiff stack, or with
-    ``rtol`` from within ETD_SMALL_DEG: :func:`choose_integrator`) error-controlled etd4 steps with
-    relative tolerance ``rtol`` (default :data:`DEFAULT_RTOL`;
-    :mod:`slosh_pin.stepcontrol`). integrator: one of :data:`INTEGRATORS` ("auto": see there; rk8 with
-    rtol is error-controlled too). samples_per_spin: recording rate (history memory is bounded by it,
-    never every stage). stop_growth: stop early once the nutation angle has grown (or decayed) by this
+    dt: a fixed integrator step (s). Without it the steps are error-controlled, with relative tolerance
+    ``rtol`` (default :data:`SIMULATE_RTOL` for rk8, :data:`DEFAULT_RTOL` for etd4;
+    :mod:`slosh_pin.stepcontrol`): rk8 with DOP853's embedded
+    estimates, its steps at most one sample interval, or etd4 on a stiff stack or from within
+    ETD_SMALL_DEG (:func:`choose_integrator`); rk4, which has no estimate, at :func:`default_step`
+    (until session 13 a run without dt or rtol took rk8 at :func:`default_step`, 3-4x the steps on the
+    bundled models). integrator: one of :data:`INTEGRATORS` ("auto": see there). samples_per_spin:
+    recording rate (history memory is bounded by it, never every stage; a history over
+    :data:`MAX_HISTORY_BYTES` is refused up front). stop_growth: stop early once the nutation angle has grown (or decayed) by this
     factor from its initial value (keeps a fit in the small-angle regime); None runs the full duration.
     stop: a callable (History of the samples so far, arrays viewed not copied) -> bool, asked every
     few percent of the run: True ends it (the time-constant fit's precision rule,
@@ -287,21 +304,40 @@ def stiffness_ratio(lin, w: float) -> float:
 #: steps (measured, rtol 1e-6: etd4 20-72 ms, rk8 21-30 ms on three non-stiff stacks; 1e-5: mixed).
 ETD_SMALL_DEG = 0.2
 ETD_TIGHTEST_RTOL = 1e-5
+#: ... and only when the nutation cannot grow beyond this (deg) within the run (its stop_growth, or
+#: exp(duration / tau) of the linearisation, whichever is smaller): 10,000 s of the Triana pendulum
+#: from 0.01 deg with no stop_growth grew to 4.4 deg, and etd4's angular momentum drifted past
+#: MOMENTUM_RTOL at 9,750 s; from 0.1 and 0.2 deg with stop_growth 10 (to 1 and 2 deg) the Triana
+#: pendulum and slug runs stay healthy (measured, session 13).
+ETD_LARGEST_DEG = 2.0
 
 
-def choose_integrator(integrator: str, lin, w: float, dt, rtol, nutation_deg: float = math.inf) -> str:
+def nutation_growth(lin, duration: float, stop_growth: float | None) -> float:
+    """The largest factor the nutation can grow by in a run of ``duration`` s: its ``stop_growth``
+    (None: none), or exp(duration / tau) of the linearisation if smaller (1 when the nutation decays)."""
+    growth = math.inf if stop_growth is None else float(stop_growth)
+    tau = getattr(lin, "tau_s", math.nan)
+    if math.isfinite(tau) and tau != 0:
+        growth = min(growth, math.exp(min(float(duration) / tau, 700.0)) if tau > 0 else 1.0)
+    return growth
+
+
+def choose_integrator(integrator: str, lin, w: float, dt, rtol, nutation_deg: float = math.inf,
+                      growth: float = 10.0) -> str:
     """The scheme "auto" stands for (see :data:`INTEGRATORS`), when steady spin is stable but for the
     nutation (etd4's steps are sized for motion near it; a stack that tips away from it gets rk8) and
     no fixed dt is given: etd4 on a stiff stack, or for an error-controlled run (rtol looser than
     :data:`ETD_TIGHTEST_RTOL`) from within :data:`ETD_SMALL_DEG` (``nutation_deg``, deg; inf for a run
-    from a given state); else rk8
+    from a given state) whose nutation cannot grow by more than ``growth`` (:func:`nutation_growth`)
+    beyond :data:`ETD_LARGEST_DEG`; else rk8
     (error-controlled when rtol is given, else at its default step)."""
     if integrator != "auto":
         return integrator
     if dt is None and lin is not None and not lin.unstable_modes.size:
         if stiffness_ratio(lin, w) > STIFF_RATIO:
             return "etd4"
-        if rtol is not None and rtol > ETD_TIGHTEST_RTOL and nutation_deg <= ETD_SMALL_DEG:
+        bounded = nutation_deg * growth <= ETD_LARGEST_DEG
+        if rtol is not None and rtol > ETD_TIGHTEST_RTOL and nutation_deg <= ETD_SMALL_DEG and bounded:
             return "etd4"
     return "rk8"
 
@@ -369,7 +405,10 @@ def simulate_spin(spin: SteadySpin, nutation_deg: float = 1.0, duration: float =
         raise SloshModelError(f"{sm.source}: start={start!r}: choose one of {', '.join(STARTS)}")
     lin, eq, q0, v0, started = _start(spin, nutation_deg, dt is None, q0, v0, start)
     from_state = started == "state"  # the user's state: no steady spin to refer Q to
-    name = choose_integrator(integrator, lin, w, dt, rtol, math.inf if from_state else _real(nutation_deg))
+    name = choose_integrator(integrator, lin, w, dt, rtol, math.inf if from_state else _real(nutation_deg),
+                             nutation_growth(lin, duration, stop_growth))
+    if rtol is None and dt is None and name == "rk8":  # error control unless a step is given
+        rtol = SIMULATE_RTOL
     if name == "etd4" and lin is None:
         raise SloshModelError(f"{sm.source}: integrator='etd4' needs the steady-spin linearisation, which "
                               "this stack has none of: use rk8")
@@ -379,6 +418,12 @@ def simulate_spin(spin: SteadySpin, nutation_deg: float = 1.0, duration: float =
     health = _Health(spin, h0, clock.end if fixed else None, dt is not None, name,
                      None if fixed else (rtol or DEFAULT_RTOL))
     n_rec = (clock.end // clock.every + 2) if fixed else int(clock.end // clock.ticks_per_sample) + 2
+    nbytes = n_rec * _Recorder.row_bytes(sm.model.nq, sm.model.nv, spin.dynamics.pivots.n)
+    if nbytes > MAX_HISTORY_BYTES:
+        raise SloshModelError(f"{sm.source}: duration={duration!r} s at {float(samples_per_spin):g} samples per spin "
+                              f"records {n_rec:.3g} samples, {nbytes / 2**30:.3g} GiB of history (more than "
+                              f"MAX_HISTORY_BYTES = {MAX_HISTORY_BYTES / 2**30:g} GiB): shorten the run or "
+                              "record fewer samples per spin")
     steady = (math.nan, math.nan) if from_state else (spin.reference[0], spin.reference[2])
     rec = _Recorder(sm, spin.dynamics, eq.axes.spin, n_rec, w, name, steady, started)
     bar = _progress(progress, duration, sm.name)
@@ -617,6 +662,12 @@ class _Recorder:
     """The history of one run, allocated once: one row per recorded sample, never per stage. A sample
     is stored as (t, q, v) and its energy, momenta, angles and dissipation are derived later in
     batches (:meth:`derive`)."""
+
+    @staticmethod
+    def row_bytes(nq: int, nv: int, joints: int) -> int:
+        """Bytes of history one sample takes (the arrays :meth:`__init__` allocates, per row), for a
+        model of nq, nv and that many slosh joints."""
+        return 8 * (5 + 6 + 6 * joints + nq + nv + 4)
 
     def __init__(self, sm: SloshModel, dyn: Dynamics, spin_axis: np.ndarray, n_rec: int, w: float,
                  integrator: str, steady: tuple[float, float], start: str = ""):

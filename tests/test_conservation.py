@@ -52,3 +52,15 @@ def test_damped_momentum_conserved_energy_decreasing(name):
     assert h.energy[-1] < h.energy[0]
     # the energy lost is what lets the prolate stack's nutation grow
     assert h.nutation[-1] > h.nutation[0]
+
+
+@pytest.mark.parametrize("samples_per_spin", [4.0, 1.0])
+def test_default_error_control_conserves_at_low_sample_rates(triana_slug, samples_per_spin):
+    """A run without dt is error-controlled (rk8 at SIMULATE_RTOL); its steps may grow to the sample
+    interval, so at few samples per spin they are long. The damped slug takes 0.25-1 s steps, and its
+    angular momentum still holds over 1000 s, its energy never rising (session 13: at rtol 1e-4, 4
+    samples per spin drifted |H| past the health bound, 1e-6, by 340 s)."""
+    h = sp.simulate(triana_slug, 60.0, duration=1000.0, stop_growth=None, samples_per_spin=samples_per_spin)
+    assert h.dt >= 0.25  # long steps were taken
+    assert np.abs(h.momentum - h.momentum[0]).max() / np.linalg.norm(h.momentum[0]) < 2e-7
+    assert np.diff(h.energy).max() <= 1e-9 * h.energy[0]

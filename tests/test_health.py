@@ -17,7 +17,7 @@ import pytest
 
 import slosh_pin as sp
 from slosh_pin.integrate import RKMK
-from slosh_pin.simulate import STEP_FACTOR, default_step
+from slosh_pin.simulate import ENERGY_RTOL, STEP_FACTOR, default_step
 from slosh_pin.steady import SteadySpin
 
 W = 2 * np.pi
@@ -82,7 +82,8 @@ def test_undamped_energy_may_not_fall(triana_pendulum):
 # --- each detector by fault injection into one integrator step -----------------------------------
 
 def _faulty_step(at_step, fault):
-    """An RKMK.step that applies ``fault`` to the state from step ``at_step`` on."""
+    """An RKMK.step that applies ``fault`` to the state from step ``at_step`` on (RKMK is the fixed-step
+    path: the runs below give dt, since a run without one is error-controlled)."""
     calls = {"n": 0}
     clean = RKMK.step
 
@@ -103,7 +104,7 @@ def test_quaternion_norm_drift_detected(triana_pendulum, monkeypatch):
         return q, v
     monkeypatch.setattr(RKMK, "step", _faulty_step(40, fault))
     dt = default_step(SteadySpin(triana_pendulum, w=W))
-    msg = stopped(lambda: sp.simulate(triana_pendulum, 60, duration=10.0))
+    msg = stopped(lambda: sp.simulate(triana_pendulum, 60, duration=10.0, dt=dt))
     t, k = when(msg)
     every = round(2 * np.pi / W / 8 / dt)
     assert 40 <= k < 40 + every  # at the first sample after the fault
@@ -115,7 +116,7 @@ def test_non_finite_detected_at_its_step(triana_pendulum, monkeypatch):
         v[7] = np.nan
         return q, v
     monkeypatch.setattr(RKMK, "step", _faulty_step(13, fault))
-    msg = stopped(lambda: sp.simulate(triana_pendulum, 60, duration=10.0))
+    msg = stopped(lambda: sp.simulate(triana_pendulum, 60, duration=10.0, dt=default_step(SteadySpin(triana_pendulum, w=W))))
     assert when(msg)[1] == 13
     assert "non-finite (NaN/inf) state of the slosh joint 'tank_pivot'" in msg
     assert "core body" not in msg
@@ -127,7 +128,7 @@ def test_energy_rise_detected(triana_pendulum, monkeypatch):
         v[6:9] += 0.05
         return q, v
     monkeypatch.setattr(RKMK, "step", _faulty_step(100, fault))
-    msg = stopped(lambda: sp.simulate(triana_pendulum, 60, duration=10.0))
+    msg = stopped(lambda: sp.simulate(triana_pendulum, 60, duration=10.0, dt=default_step(SteadySpin(triana_pendulum, w=W))))
     assert "energy rose" in msg and "with damping on" in msg and when(msg)[1] >= 100
 
 
@@ -135,7 +136,7 @@ def test_integrator_exception_becomes_a_clear_error(triana_pendulum, monkeypatch
     def step(*args):
         raise RuntimeError("The input argument is not normalized")
     monkeypatch.setattr(RKMK, "step", step)
-    msg = stopped(lambda: sp.simulate(triana_pendulum, 60, duration=1.0))
+    msg = stopped(lambda: sp.simulate(triana_pendulum, 60, duration=1.0, dt=default_step(SteadySpin(triana_pendulum, w=W))))
     assert when(msg)[1] == 1 and "integrator step failed (RuntimeError: The input argument" in msg
 
 
@@ -157,7 +158,12 @@ def test_step_override(triana_slug):
     h = sp.simulate(triana_slug, 60, duration=2.0, dt=0.01)
     assert h.dt == 0.01 and h.t[-1] == pytest.approx(2.0)
     assert np.diff(h.t)[:-1] == pytest.approx(np.full(len(h.t) - 2, 0.13))  # 1/8 spin, in whole steps
-    assert sp.simulate(triana_slug, 60, duration=2.0).dt == pytest.approx(default_step(SteadySpin(triana_slug, w=W)), rel=1e-12)
+    # without dt a run is error-controlled (rk8 with DOP853's estimate at DEFAULT_RTOL, steps up to the
+    # sample interval); the default fixed step is rk4's, which has no estimate
+    h = sp.simulate(triana_slug, 60, duration=2.0)
+    assert h.t[1] == pytest.approx(0.125, rel=1e-12) and h.dt > 2 * default_step(SteadySpin(triana_slug, w=W))
+    assert sp.simulate(triana_slug, 60, duration=2.0, integrator="rk4").dt == pytest.approx(
+        default_step(SteadySpin(triana_slug, w=W), "rk4"), rel=1e-12)
 
 
 # --- reproducibility ------------------------------------------------------------------------------
@@ -231,7 +237,9 @@ def test_10000_s_damped(triana_pendulum):
 def test_spring_cut_named_when_it_is_the_cause(triana_pendulum):
     """Undamped, swirling through 180 deg: the pivot spring's potential 1/2 theta^T K theta (theta =
     log R) has a kink at the cut |theta| = pi when K is anisotropic (Triana: 54.74, 54.74, 0), so the
-    energy jumps there whatever the step. The message says so instead of suggesting a smaller dt."""
+    energy jumps there at a fixed step (the default fixed step and 0.005 s). The message says so instead
+    of suggesting a smaller dt. The error-controlled default shortens its steps at the kink (DOP853's
+    estimate sees it) and goes through with the energy within its bound."""
     import pinocchio as pin
     from slosh_pin.spin import stack_axes, steady_spin_velocity
     sm = triana_pendulum.with_params(tank_pivot_damping=0.0)
@@ -239,7 +247,10 @@ def test_spring_cut_named_when_it_is_the_cause(triana_pendulum):
     q0[7:11] = pin.Quaternion(pin.exp3(np.radians([15.0, 0, 0])) @ pin.exp3(np.radians([0, 0, 170.0]))).coeffs()
     v0 = steady_spin_velocity(sm, stack_axes(sm), w=W)
     v0[6:9] = [0, 0, 3.0]  # swirling at 3 rad/s
-    for dt in (None, 0.005):
+    h = sp.simulate(sm, 60, duration=20.0, q0=q0, v0=v0, stop_growth=None, samples_per_spin=64)
+    assert np.degrees(np.linalg.norm(h.joint_angles[:, 0], axis=1)).max() > 179.9  # at the cut
+    assert abs(h.energy[-1] / h.energy[0] - 1) < ENERGY_RTOL
+    for dt in (default_step(SteadySpin(sm, w=W)), 0.005):
         with pytest.raises(sp.SloshModelError) as e:
             sp.simulate(sm, 60, duration=20.0, q0=q0, v0=v0, stop_growth=None, dt=dt)
         msg = str(e.value)

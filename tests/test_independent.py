@@ -436,7 +436,7 @@ def test_simulation_matches_own_integration(triana_pendulum):
     of nutation set by the transverse rate tan(1 deg) Is w / IT, CM at rest; 20 s."""
     from scipy.integrate import solve_ivp
 
-    hist = sp.simulate(triana_pendulum, 60, nutation_deg=1.0, duration=20.0)
+    hist = sp.simulate(triana_pendulum, 60, nutation_deg=1.0, duration=20.0, rtol=1e-10)
     v0 = hist.v[0]
     assert hist.q[0][7:11] == pytest.approx([0, 0, 0, 1])  # pendulum at its neutral pose
     w_t = IS * W60 * np.tan(np.radians(1.0)) / IT

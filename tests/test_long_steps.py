@@ -13,7 +13,7 @@ import slosh_pin as sp
 from slosh_pin.dynamics import Dynamics
 from slosh_pin.expint import ETD4, deviation_matrix
 from slosh_pin.fit import ENERGY_SKIP, energy_deviation, fit_history, integration_error
-from slosh_pin.simulate import ETD_SMALL_DEG, choose_integrator
+from slosh_pin.simulate import ETD_SMALL_DEG, choose_integrator, nutation_growth
 from slosh_pin.stepcontrol import StepLadder
 from slosh_pin.steady import SteadySpin
 
@@ -200,6 +200,14 @@ def test_auto_takes_etd4_for_small_error_controlled_runs(triana_pendulum):
     assert choose_integrator("auto", lin, w, None, None, 0.05) == "rk8"
     assert choose_integrator("auto", lin, w, None, 1e-6, 0.05) == "rk8"  # (review: tight rtol, etd4 slower)
     assert choose_integrator("auto", lin, w, 0.01, 1e-4, 0.05) == "rk8"
+    # a run whose nutation can grow out of the small-angle regime etd4 is sized for gets rk8 (session
+    # 13: 10,000 s of this stack from 0.01 deg, unbounded, grew to 4.4 deg and drifted its momentum)
+    assert choose_integrator("auto", lin, w, None, 1e-4, 0.05, growth=100.0) == "rk8"
+    assert nutation_growth(lin, 10000.0, None) == pytest.approx(math.exp(10000.0 / lin.tau_s))
+    assert nutation_growth(lin, 30.0, None) < 1.1 and nutation_growth(lin, 1e5, 10.0) == 10.0
+    # and that run itself, asked for rtol = 1e-4: rk8, healthy (etd4 raised the momentum drift at 9,750 s)
+    h = sp.simulate(triana_pendulum, 60, nutation_deg=0.01, duration=10000.0, rtol=1e-4, stop_growth=None)
+    assert h.integrator == "rk8" and 4.0 < h.nutation_deg[-1] < 5.0
     assert choose_integrator("auto", lin, w, None, 1e-4) == "rk8"  # from a given state
     assert sp.time_constant(triana_pendulum, 60.0, "simulate").detail[1].integrator == "etd4"
 

@@ -298,7 +298,10 @@ def test_same_initial_state_same_history(mujoco, stacks):
     (to 1e-4: two integrators of the same ODE) and the same nutation at the end."""
     sm = stacks["triana_slug"]
     q0, v0 = initial_state(sm, w=W, nutation_deg=1.0)
-    hist = sp.simulate(sm, RPM, duration=DURATION, stop_growth=None)
+    from slosh_pin.simulate import default_step
+    from slosh_pin.steady import SteadySpin
+    # at rk8's default fixed step (a run without dt is error-controlled: its steps vary)
+    hist = sp.simulate(sm, RPM, duration=DURATION, stop_growth=None, dt=default_step(SteadySpin(sm, w=W)))
     ours = sp.fit_time_constant(hist.t, hist.nutation)
     dt = hist.dt / 8  # MuJoCo's step divides slosh_pin's: both runs end at the same instant
     m = mjcf.compile_model(sm, dt)

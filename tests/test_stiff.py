@@ -147,11 +147,16 @@ def test_samples_land_on_the_grid(stiff_stack):
 
 
 def test_adaptive_rk8_matches_fixed(triana_pendulum):
-    """rk8 with rtol= (DOP853's own estimators, against the deviation from steady spin) against the
-    default fixed step: same tau to 1e-6, in steps over twice as long."""
+    """rk8 with rtol= (DOP853's own estimators, against the deviation from steady spin) against rk8's
+    fixed default step: same tau to 1e-6, in steps over twice as long; and the run without dt (error
+    control at DEFAULT_RTOL) too."""
+    from slosh_pin.simulate import default_step
+    from slosh_pin.steady import SteadySpin
     opts = dict(duration=100.0, stop_growth=None)
     a = sp.simulate(triana_pendulum, 60, integrator="rk8", rtol=1e-8, **opts)
-    b = sp.simulate(triana_pendulum, 60, **opts)
+    b = sp.simulate(triana_pendulum, 60, dt=default_step(SteadySpin(triana_pendulum, w=2 * np.pi)), **opts)
+    c = sp.simulate(triana_pendulum, 60, **opts)
+    assert c.dt > 2 * b.dt and _rate(c) == pytest.approx(_rate(b), rel=1e-6)
     assert a.dt > 2 * b.dt
     assert _rate(a) == pytest.approx(_rate(b), rel=1e-6)
 

@@ -262,7 +262,8 @@ def test_bad_rpm(triana_slug, rpm, call):
 @pytest.mark.parametrize("kw, expected", [
     ({"dt": 0.0}, "dt=0.0"), ({"dt": -0.01}, "dt=-0.01"), ({"dt": math.nan}, "dt=nan"), ({"dt": "small"}, "dt='small'"),
     ({"duration": 0.0}, "duration=0.0"), ({"duration": math.inf}, "duration=inf"),
-    ({"duration": "long"}, "duration='long'"), ({"duration": 1e12}, "more than MAX_STEPS"),
+    ({"duration": "long"}, "duration='long'"), ({"duration": 1e12, "dt": 0.01}, "more than MAX_STEPS"),
+    ({"duration": 1e12}, "GiB of history (more than MAX_HISTORY_BYTES"), ({"duration": 1e7}, "8e+07 samples"),
     ({"integrator": "euler"}, "integrator='euler'"), ({"samples_per_spin": 0}, "samples_per_spin=0"),
     ({"stop_growth": 0.5}, "stop_growth=0.5"), ({"nutation_deg": 95.0}, "nutation_deg=95.0"),
     ({"nutation_deg": math.nan}, "nutation_deg=nan"), ({"nutation_deg": -1.0}, "nutation_deg=-1.0"),

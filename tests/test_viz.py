@@ -183,9 +183,10 @@ def test_strobe_freezes_the_spin_faithful_shows_it(pendulum_run):
 
 
 def test_replayed_history_strobes_by_lie_group_interpolation(triana_slug, tmp_path):
-    """A history from simulate() (samples not on spin-period multiples) replays; strobe frames fall
-    between samples and are pin.interpolate'd, close to the true state there."""
-    hist = sp.simulate(triana_slug, 60.0, 2.0, duration=8.0, stop_growth=None, samples_per_spin=16)
+    """A history from simulate() (samples not on spin-period multiples: a fixed dt that does not divide
+    the sample interval) replays; strobe frames fall between samples and are pin.interpolate'd, close
+    to the true state there."""
+    hist = sp.simulate(triana_slug, 60.0, 2.0, duration=8.0, stop_growth=None, samples_per_spin=16, dt=0.011)
     path = tmp_path / "h.npz"
     hist.save(path)
     back = sp.History.load(path)
