@@ -52,6 +52,7 @@ import numpy as np
 import numpy.fft  # noqa: F401  (the tone search; numpy imports it lazily, 2 ms on a first fit)
 
 from .errors import SloshModelError
+from .so3 import cross3
 
 
 @dataclass(frozen=True)
@@ -549,15 +550,52 @@ def ripple_tone(t: np.ndarray, y: np.ndarray) -> tuple[float, float, float] | No
     return omega, float(beta[2]), float(beta[3])
 
 
+def nutation_frequency(history) -> float:
+    """Body-frame nutation frequency (rad/s) of a :class:`~slosh_pin.history.History`: the rate of its
+    transverse angular velocity's phase (from the history alone)."""
+    ax = np.asarray(history.spin_axis, float)
+    e1 = np.array(cross3(ax, np.array([1.0, 0, 0]) if abs(ax[0]) < 0.9 else np.array([0, 1.0, 0])))
+    e1 /= np.linalg.norm(e1)
+    e2 = np.array(cross3(ax, e1))
+    om = history.v[:, 3:6]
+    phase = np.unwrap(np.arctan2(om.dot(e2), om.dot(e1)))
+    n0 = len(phase) // 10
+    t = history.t[n0:] - history.t[n0:].mean()
+    return float(abs(t.dot(phase[n0:])) / t.dot(t))  # the least-squares slope (np.polyfit: 0.1 ms more)
+
+
+#: The coning ripple of log Q is at twice the body-frame nutation frequency. A window that holds less
+#: than this many of its periods sees only part of one cycle, which a line takes for slope: neither the
+#: tone (it needs TONE_MIN_PERIODS) nor the block scatter or the window halves (the arc is smooth) can
+#: tell. The fit then allows for it (:func:`fit_energy`, ``nutation_rad_s``). An independent review's
+#: oblate stack (tau = -37,796 s, w_n = 0.167 rad/s, 0.49 periods in its 9.2 s window) stopped 0.34%
+#: off linear at 6.8 standard errors, with no warning; 36 of its 9,552 default runs had under one period.
+UNRESOLVED_PERIODS = 1.0
+
+
+def unresolved_ripple(ts: np.ndarray, qs: np.ndarray, ps: np.ndarray) -> float:
+    """What part of a cycle of the ripple can move the fitted rate (1/s) by, where the window holds less
+    than UNRESOLVED_PERIODS of it: the range of the instantaneous rate d(log sqrt|Q|)/dt = -P / (2 Q)
+    over the window's samples (dQ/dt = -P exactly). The line's slope is an average of that rate with
+    positive weights (the least-squares kernel), so it lies within the range, and a partial cycle
+    leaves the window's average anywhere in it."""
+    g = -0.5 * ps / qs
+    return float(g.max() - g.min())
+
+
 def fit_energy(t: np.ndarray, q_dev: np.ndarray, nutation: np.ndarray, t_start: float | None = None,
                t_end: float | None = None, energy_scale: float = 1.0,
-               slowest_decay: float = math.inf, power: np.ndarray | None = None) -> Fit | None:
+               slowest_decay: float = math.inf, power: np.ndarray | None = None,
+               nutation_rad_s: float = math.nan) -> Fit | None:
     """Fit log of the energy nutation sqrt(|Q|) (module doc) over [t_start, t_end] s (default: from
     ENERGY_SKIP of the run). nutation (rad) only scales the reported theta0 and the amplitude term to
     the nutation angle; slowest_decay (1/s): see :func:`transient_error` (inf: no such term). None when
     Q cannot serve: it changes sign or falls to rounding (``energy_scale``, J, times ENERGY_FLOOR) in the
     window (:func:`fit_history` then fits the angle). power (W): the recorded dissipation, for the
-    integration check (:func:`integration_error`, part of the error); None: no such check."""
+    integration check (:func:`integration_error`, part of the error); None: no such check. nutation_rad_s: the
+    body-frame nutation frequency measured from the history (:func:`nutation_frequency`; NaN: not known):
+    where the window holds less than UNRESOLVED_PERIODS of the ripple at twice it, with ``power`` the
+    error allows for the part of a cycle it sees (:func:`unresolved_ripple`)."""
     t, q, nut = (np.asarray(a, float) for a in (t, q_dev, nutation))
     t_end = t[-1] if t_end is None else t_end
     t_start = t[0] + ENERGY_SKIP * (t_end - t[0]) if t_start is None else t_start
@@ -588,6 +626,9 @@ def fit_energy(t: np.ndarray, q_dev: np.ndarray, nutation: np.ndarray, t_start: 
         integration, integration_noise = integration_error(ts, qs, np.asarray(power, float)[sel],
                                                            tone[0] if tone else math.nan, with_noise=True)
         parts.append(integration)
+        periods = nutation_rad_s * (float(t_end) - float(t_start)) / math.pi  # of 2 w_n in the window
+        if periods < UNRESOLVED_PERIODS:
+            parts.append(unresolved_ripple(ts, qs, np.asarray(power, float)[sel]))
     small, amp = rate, 0.0
     lever = (theta[-1] / theta[0]) ** 2
     if max(lever, 1.0 / lever) >= AMPLITUDE_LEVER:
@@ -619,9 +660,10 @@ def fit_history(history, t_start: float | None = None, t_end: float | None = Non
         raise SloshModelError(f"observable={observable!r}: choose auto, energy or angle")
     if observable != "angle":
         q = energy_deviation(history)
+        power = getattr(history, "dissipation", None)
         fit = None if q is None else fit_energy(history.t, q, history.nutation, t_start, t_end,
-                                                float(np.max(np.abs(history.energy))), slowest_decay,
-                                                getattr(history, "dissipation", None))
+                                                float(np.max(np.abs(history.energy))), slowest_decay, power,
+                                                nutation_frequency(history) if power is not None else math.nan)
         if fit is not None:
             return fit
         if observable == "energy":

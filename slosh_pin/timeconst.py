@@ -15,10 +15,9 @@ import numpy as np
 
 from .amplitude import SECOND_START, extrapolate, mean_square, needs_second_run, second_precision, slosh_gain
 from .errors import SloshModelError
-from .fit import STOP_SIGMAS, fit_history, integration_limited, out_of_reach, precise_enough
+from .fit import STOP_SIGMAS, fit_history, integration_limited, nutation_frequency, out_of_reach, precise_enough
 from .history import History
 from .simulate import DEFAULT_RTOL, simulate_spin
-from .so3 import cross3
 from .spin import check_stable_spin
 from .steady import SteadySpin
 from .urdf import SloshModel
@@ -95,19 +94,6 @@ class TimeConstant:
         """True when the two time constants differ by more than k times their combined standard error."""
         err = math.hypot(self.tau_err_s, other.tau_err_s)
         return not abs(self.tau_s - other.tau_s) <= k * err
-
-
-def nutation_frequency(history: History) -> float:
-    """Body-frame nutation frequency (rad/s): rate of the transverse angular velocity's phase."""
-    ax = np.asarray(history.spin_axis, float)
-    e1 = np.array(cross3(ax, np.array([1.0, 0, 0]) if abs(ax[0]) < 0.9 else np.array([0, 1.0, 0])))
-    e1 /= np.linalg.norm(e1)
-    e2 = np.array(cross3(ax, e1))
-    om = history.v[:, 3:6]
-    phase = np.unwrap(np.arctan2(om.dot(e2), om.dot(e1)))
-    n0 = len(phase) // 10
-    t = history.t[n0:] - history.t[n0:].mean()
-    return float(abs(t.dot(phase[n0:])) / t.dot(t))  # the least-squares slope (np.polyfit: 0.1 ms more)
 
 
 def time_constant(sm: SloshModel, rpm: float = 60.0, method: str = "linear", **sim_options) -> TimeConstant:

@@ -520,3 +520,85 @@ def test_the_tone_is_found_to_its_tolerance_on_long_windows():
                 f2 = rss(m2)
         worst = max(worst, abs(found - 0.5 * (lo + hi)) / bin_width)
     assert worst < TONE_XTOL
+
+
+# An independent review's stack (its seed 7268): a near-oblate core with products of inertia, two
+# heavily damped slugs, 21.2 rpm; the nutation decays with tau = -37,796 s and its body-frame frequency
+# is 0.167 rad/s, so the coning ripple (at twice it) has a 19 s period.
+SLOW_RIPPLE_URDF = """<?xml version="1.0"?>
+<robot name="rev7268">
+  <link name="core">
+    <inertial>
+      <origin xyz="-0.00317795150097 -0.00886995486314 0.118661270005" rpy="0 0 0"/>
+      <mass value="2253.0447465"/>
+      <inertia ixx="678.796787204" ixy="-0.0150109625321" ixz="2.0047620003" iyy="678.720860342" iyz="-0.381959798784" izz="729.729951698"/>
+    </inertial>
+  </link>
+  <link name="slug0">
+    <inertial>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <mass value="49.3154700347"/>
+      <inertia ixx="0.176733674338" ixy="0" ixz="0" iyy="0.176733674338" iyz="0" izz="0.176733674338"/>
+    </inertial>
+  </link>
+  <joint name="s0" type="floating">
+    <parent link="core"/>
+    <child link="slug0"/>
+    <origin xyz="-0.000521277148944 -0.000589474710201 0.100182546418" rpy="0 0 0"/>
+  </joint>
+  <slosh joint="s0" model="slug" stiffness="0" damping="118.731504051"/>
+  <link name="slug1">
+    <inertial>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <mass value="7.24259705233"/>
+      <inertia ixx="0.219323215592" ixy="0" ixz="0" iyy="0.219323215592" iyz="0" izz="0.219323215592"/>
+    </inertial>
+  </link>
+  <joint name="s1" type="floating">
+    <parent link="core"/>
+    <child link="slug1"/>
+    <origin xyz="-0.0232665628038 0.245558325878 0.000983333344874" rpy="0 0 0"/>
+  </joint>
+  <slosh joint="s1" model="slug" stiffness="0" damping="0.415031788408"/>
+</robot>
+"""
+SLOW_RIPPLE_RPM = 21.201367044896127
+
+
+def test_a_ripple_slower_than_the_window_is_allowed_for(tmp_path):
+    """The default run used to stop at its first look (40 samples, a 9.2 s window holding 0.49 periods
+    of the ripple) 0.34% off linear at 6.8 standard errors, with no warning: a part of one cycle reads
+    as slope. With fit.unresolved_ripple in the error the run goes on until the ripple is resolved,
+    and lands within two standard errors and 0.1% of linear."""
+    from slosh_pin.fit import UNRESOLVED_PERIODS, nutation_frequency
+    path = tmp_path / "slow_ripple.urdf"
+    path.write_text(SLOW_RIPPLE_URDF)
+    sm = sp.load(str(path))
+    lin = sp.time_constant(sm, SLOW_RIPPLE_RPM)
+    sim = sp.time_constant(sm, SLOW_RIPPLE_RPM, "simulate")
+    fit, hist = sim.detail
+    assert abs(sim.tau_s - lin.tau_s) < 2 * sim.tau_err_s and abs(sim.tau_s / lin.tau_s - 1) < 1e-3
+    assert not sim.warning
+    periods = 2 * nutation_frequency(hist) * (fit.t_end - fit.t_start) / (2 * np.pi)
+    assert nutation_frequency(hist) == pytest.approx(lin.frequency_rad_s, rel=0.02)
+    assert periods >= UNRESOLVED_PERIODS
+
+
+def test_the_unresolved_ripple_bounds_the_slope_of_a_part_cycle():
+    """fit.unresolved_ripple on a synthetic log Q = 2 r t + B sin(W t + phi) over less than one period,
+    P = -dQ/dt exactly: the least-squares slope of log sqrt|Q| is off r by at most the term, at every
+    phase; and the term is far below r where there is no ripple."""
+    from slosh_pin.fit import _line, unresolved_ripple
+    r, b, w = 2e-5, 1e-5, 0.3
+    t = np.linspace(0.0, 10.0, 81)  # 0.48 periods
+    worst = 0.0
+    for phi in np.linspace(0, 2 * np.pi, 24, endpoint=False):
+        q = -np.exp(2 * r * t + b * np.sin(w * t + phi))  # (a decaying stack's Q < 0: the sign is kept)
+        p = -q * (2 * r + b * w * np.cos(w * t + phi))  # P = -dQ/dt
+        slope = _line(t, 0.5 * np.log(np.abs(q)))[1]
+        term = unresolved_ripple(t, q, p)
+        assert abs(slope - r) <= term
+        worst = max(worst, abs(slope - r) / term)
+    assert worst > 0.2  # the term is not loose by orders of magnitude
+    q = -np.exp(2 * r * t)
+    assert unresolved_ripple(t, q, -q * 2 * r) < 1e-12 * r
