@@ -41,10 +41,11 @@ STIFF_RATIO = 10.0
 #: energy and momentum of undamped runs stay within 1e-8 over 1000 s (tests/test_conservation.py).
 DEFAULT_RTOL = 1e-4
 
-#: The tolerance of a run given neither dt nor rtol (rk8; a stiff stack's etd4 keeps DEFAULT_RTOL):
+#: The tolerance of a run given neither dt nor rtol (rk8, and a stiff stack's etd4 where its nutation
+#: can grow past ETD_LARGEST_DEG; nearer steady spin etd4 keeps DEFAULT_RTOL):
 #: tighter than the time constants', whose short runs measure their own integration error, because a
 #: long run's angular momentum adds up every step's error. 3000 s of the bundled models from 1 deg:
-#: |H| within 3e-8 at 8, 4 and 1 samples per spin (steps up to one sample interval, 0.125-1 s); at
+#: |H| within 6e-8 at 8, 4 and 1 samples per spin (steps up to one sample interval, 0.125-1 s); at
 #: 1e-4 and 1e-5, 4 and 1 samples per spin let rk8 take 0.25-0.5 s steps and |H| drifted past
 #: MOMENTUM_RTOL within 340-2500 s (session 13). At 8 samples per spin it costs the same as 1e-4
 #: (steps of one sample interval either way): 3.6x fewer steps than rk8's old fixed default.
@@ -262,7 +263,8 @@ def simulate(sm: SloshModel, rpm: float = 60.0, nutation_deg: float = 1.0, durat
     """Simulate ``duration`` s of free spin from a ``nutation_deg`` initial nutation at ``rpm``.
 
     dt: a fixed integrator step (s). Without it the steps are error-controlled, with relative tolerance
-    ``rtol`` (default :data:`SIMULATE_RTOL` for rk8, :data:`DEFAULT_RTOL` for etd4;
+    ``rtol`` (default :data:`SIMULATE_RTOL`, or :data:`DEFAULT_RTOL` for etd4 on a run whose nutation
+    cannot grow past ETD_LARGEST_DEG;
     :mod:`slosh_pin.stepcontrol`): rk8 with DOP853's embedded
     estimates, its steps at most one sample interval, or etd4 on a stiff stack or from within
     ETD_SMALL_DEG (:func:`choose_integrator`); rk4, which has no estimate, at :func:`default_step`
@@ -405,9 +407,14 @@ def simulate_spin(spin: SteadySpin, nutation_deg: float = 1.0, duration: float =
         raise SloshModelError(f"{sm.source}: start={start!r}: choose one of {', '.join(STARTS)}")
     lin, eq, q0, v0, started = _start(spin, nutation_deg, dt is None, q0, v0, start)
     from_state = started == "state"  # the user's state: no steady spin to refer Q to
-    name = choose_integrator(integrator, lin, w, dt, rtol, math.inf if from_state else _real(nutation_deg),
-                             nutation_growth(lin, duration, stop_growth))
-    if rtol is None and dt is None and name == "rk8":  # error control unless a step is given
+    start_deg = math.inf if from_state else _real(nutation_deg)
+    growth = nutation_growth(lin, duration, stop_growth)
+    name = choose_integrator(integrator, lin, w, dt, rtol, start_deg, growth)
+    # error control unless a step is given: rk8 at SIMULATE_RTOL; a stiff stack's etd4 at DEFAULT_RTOL
+    # while its nutation stays near steady spin, else at SIMULATE_RTOL too (an independent review's
+    # four-tank stack, stiffness ratio 11, grew from 2 to 100 deg in 2000 s, and etd4 at 1e-4 drifted
+    # its momentum past MOMENTUM_RTOL at 1687 s; at 1e-5 and 1e-6 healthy, 6.4 s and 13 s)
+    if rtol is None and dt is None and (name == "rk8" or (name == "etd4" and start_deg * growth > ETD_LARGEST_DEG)):
         rtol = SIMULATE_RTOL
     if name == "etd4" and lin is None:
         raise SloshModelError(f"{sm.source}: integrator='etd4' needs the steady-spin linearisation, which "

@@ -158,7 +158,7 @@ def test_step_override(triana_slug):
     h = sp.simulate(triana_slug, 60, duration=2.0, dt=0.01)
     assert h.dt == 0.01 and h.t[-1] == pytest.approx(2.0)
     assert np.diff(h.t)[:-1] == pytest.approx(np.full(len(h.t) - 2, 0.13))  # 1/8 spin, in whole steps
-    # without dt a run is error-controlled (rk8 with DOP853's estimate at DEFAULT_RTOL, steps up to the
+    # without dt a run is error-controlled (rk8 with DOP853's estimate at SIMULATE_RTOL, steps up to the
     # sample interval); the default fixed step is rk4's, which has no estimate
     h = sp.simulate(triana_slug, 60, duration=2.0)
     assert h.t[1] == pytest.approx(0.125, rel=1e-12) and h.dt > 2 * default_step(SteadySpin(triana_slug, w=W))

@@ -149,7 +149,7 @@ def test_samples_land_on_the_grid(stiff_stack):
 def test_adaptive_rk8_matches_fixed(triana_pendulum):
     """rk8 with rtol= (DOP853's own estimators, against the deviation from steady spin) against rk8's
     fixed default step: same tau to 1e-6, in steps over twice as long; and the run without dt (error
-    control at DEFAULT_RTOL) too."""
+    control at SIMULATE_RTOL) too."""
     from slosh_pin.simulate import default_step
     from slosh_pin.steady import SteadySpin
     opts = dict(duration=100.0, stop_growth=None)
