@@ -41,8 +41,7 @@ STIFF_RATIO = 10.0
 #: energy and momentum of undamped runs stay within 1e-8 over 1000 s (tests/test_conservation.py).
 DEFAULT_RTOL = 1e-4
 
-#: The tolerance of a run given neither dt nor rtol (rk8, and a stiff stack's etd4 where its nutation
-#: can grow past ETD_LARGEST_DEG; nearer steady spin etd4 keeps DEFAULT_RTOL):
+#: The tolerance of a run given neither dt nor rtol (rk8; a stiff stack's etd4 keeps DEFAULT_RTOL):
 #: tighter than the time constants', whose short runs measure their own integration error, because a
 #: long run's angular momentum adds up every step's error. 3000 s of the bundled models from 1 deg:
 #: |H| within 6e-8 at 8, 4 and 1 samples per spin (steps up to one sample interval, 0.125-1 s); at
@@ -263,8 +262,7 @@ def simulate(sm: SloshModel, rpm: float = 60.0, nutation_deg: float = 1.0, durat
     """Simulate ``duration`` s of free spin from a ``nutation_deg`` initial nutation at ``rpm``.
 
     dt: a fixed integrator step (s). Without it the steps are error-controlled, with relative tolerance
-    ``rtol`` (default :data:`SIMULATE_RTOL`, or :data:`DEFAULT_RTOL` for etd4 on a run whose nutation
-    cannot grow past ETD_LARGEST_DEG;
+    ``rtol`` (default :data:`SIMULATE_RTOL` for rk8, :data:`DEFAULT_RTOL` for etd4;
     :mod:`slosh_pin.stepcontrol`): rk8 with DOP853's embedded
     estimates, its steps at most one sample interval, or etd4 on a stiff stack or from within
     ETD_SMALL_DEG (:func:`choose_integrator`); rk4, which has no estimate, at :func:`default_step`
@@ -312,6 +310,14 @@ ETD_TIGHTEST_RTOL = 1e-5
 #: MOMENTUM_RTOL at 9,750 s; from 0.1 and 0.2 deg with stop_growth 10 (to 1 and 2 deg) the Triana
 #: pendulum and slug runs stay healthy (measured, session 13).
 ETD_LARGEST_DEG = 2.0
+#: On a stiff stack "auto" takes etd4 only while the nutation cannot grow past this (deg; a run from a
+#: given state, whose nutation is not known, keeps etd4), else rk8, whose adaptive steps follow the
+#: stiff modes: etd4's momentum drift grows with the amplitude (its remainder N(z) does). Measured
+#: (session 13, etd4 at DEFAULT_RTOL): the benchmark's heavily damped stack (stiffness ratio 286) from
+#: 1 deg to 10 deg, |H| within 9e-8; past ~21 deg it broke MOMENTUM_RTOL (and at rtol 1e-5 and 1e-6
+#: too, later: at 1e-6 by 3648 s); an independent review's four-tank stack (ratio 11) broke it at
+#: 1687 s on its way from 2 to 100 deg, where rk8 at SIMULATE_RTOL runs it in 3.1 s, |H| within 2e-11.
+ETD_STIFF_LARGEST_DEG = 10.0
 
 
 def nutation_growth(lin, duration: float, stop_growth: float | None) -> float:
@@ -328,7 +334,8 @@ def choose_integrator(integrator: str, lin, w: float, dt, rtol, nutation_deg: fl
                       growth: float = 10.0) -> str:
     """The scheme "auto" stands for (see :data:`INTEGRATORS`), when steady spin is stable but for the
     nutation (etd4's steps are sized for motion near it; a stack that tips away from it gets rk8) and
-    no fixed dt is given: etd4 on a stiff stack, or for an error-controlled run (rtol looser than
+    no fixed dt is given: etd4 on a stiff stack whose nutation cannot grow past
+    :data:`ETD_STIFF_LARGEST_DEG`, or for an error-controlled run (rtol looser than
     :data:`ETD_TIGHTEST_RTOL`) from within :data:`ETD_SMALL_DEG` (``nutation_deg``, deg; inf for a run
     from a given state) whose nutation cannot grow by more than ``growth`` (:func:`nutation_growth`)
     beyond :data:`ETD_LARGEST_DEG`; else rk8
@@ -336,10 +343,11 @@ def choose_integrator(integrator: str, lin, w: float, dt, rtol, nutation_deg: fl
     if integrator != "auto":
         return integrator
     if dt is None and lin is not None and not lin.unstable_modes.size:
-        if stiffness_ratio(lin, w) > STIFF_RATIO:
+        reach = nutation_deg * growth  # deg: the largest nutation the run can reach (inf: not known)
+        if stiffness_ratio(lin, w) > STIFF_RATIO and (math.isinf(nutation_deg) or reach <= ETD_STIFF_LARGEST_DEG):
             return "etd4"
-        bounded = nutation_deg * growth <= ETD_LARGEST_DEG
-        if rtol is not None and rtol > ETD_TIGHTEST_RTOL and nutation_deg <= ETD_SMALL_DEG and bounded:
+        if (rtol is not None and rtol > ETD_TIGHTEST_RTOL and nutation_deg <= ETD_SMALL_DEG
+                and reach <= ETD_LARGEST_DEG):
             return "etd4"
     return "rk8"
 
@@ -407,14 +415,9 @@ def simulate_spin(spin: SteadySpin, nutation_deg: float = 1.0, duration: float =
         raise SloshModelError(f"{sm.source}: start={start!r}: choose one of {', '.join(STARTS)}")
     lin, eq, q0, v0, started = _start(spin, nutation_deg, dt is None, q0, v0, start)
     from_state = started == "state"  # the user's state: no steady spin to refer Q to
-    start_deg = math.inf if from_state else _real(nutation_deg)
-    growth = nutation_growth(lin, duration, stop_growth)
-    name = choose_integrator(integrator, lin, w, dt, rtol, start_deg, growth)
-    # error control unless a step is given: rk8 at SIMULATE_RTOL; a stiff stack's etd4 at DEFAULT_RTOL
-    # while its nutation stays near steady spin, else at SIMULATE_RTOL too (an independent review's
-    # four-tank stack, stiffness ratio 11, grew from 2 to 100 deg in 2000 s, and etd4 at 1e-4 drifted
-    # its momentum past MOMENTUM_RTOL at 1687 s; at 1e-5 and 1e-6 healthy, 6.4 s and 13 s)
-    if rtol is None and dt is None and (name == "rk8" or (name == "etd4" and start_deg * growth > ETD_LARGEST_DEG)):
+    name = choose_integrator(integrator, lin, w, dt, rtol, math.inf if from_state else _real(nutation_deg),
+                             nutation_growth(lin, duration, stop_growth))
+    if rtol is None and dt is None and name == "rk8":  # error control unless a step is given
         rtol = SIMULATE_RTOL
     if name == "etd4" and lin is None:
         raise SloshModelError(f"{sm.source}: integrator='etd4' needs the steady-spin linearisation, which "

@@ -134,14 +134,16 @@ FOUR_POI_URDF = """<?xml version="1.0"?>
 
 
 def test_a_stiff_stack_growing_far_from_steady_spin_runs_healthy_by_default(tmp_path):
-    """A run without dt on a stiff stack takes etd4, at DEFAULT_RTOL only while its nutation cannot
-    grow past ETD_LARGEST_DEG; this one can (2 -> 100 deg), so it runs at SIMULATE_RTOL. At 1e-4 its
-    angular momentum drifted past MOMENTUM_RTOL at 1687 s (session 13's review; the fixed rk8 step was
-    clean, in 1.5x the time; rk8 with rtol 1e-6, 0.23x)."""
+    """A run without dt on a stiff stack takes etd4 only while its nutation cannot grow past
+    ETD_STIFF_LARGEST_DEG; this one can (2 -> 100 deg), so it runs rk8, whose adaptive steps follow the
+    stiff modes. etd4 (at 1e-4, the previous default) drifted its angular momentum past MOMENTUM_RTOL
+    at 1687 s (session 13's review); the same stack bounded to 10x growth from 0.5 deg keeps etd4."""
+    from slosh_pin.simulate import MOMENTUM_RTOL
     path = tmp_path / "four_poi.urdf"
     path.write_text(FOUR_POI_URDF)
     sm = sp.load(str(path))
     h = sp.simulate(sm, 50.0, nutation_deg=2.0, duration=2000.0, stop_growth=None)
     big = np.linalg.norm(h.momentum, axis=1)
-    assert h.integrator == "etd4" and h.nutation_deg.max() > 90.0
-    assert np.abs(big / big[0] - 1).max() < 1e-7
+    assert h.integrator == "rk8" and h.nutation_deg.max() > 90.0
+    assert np.abs(big / big[0] - 1).max() < 1e-3 * MOMENTUM_RTOL
+    assert sp.simulate(sm, 50.0, nutation_deg=0.5, duration=5.0).integrator == "etd4"

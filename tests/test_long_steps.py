@@ -203,6 +203,7 @@ def test_auto_takes_etd4_for_small_error_controlled_runs(triana_pendulum):
     # a run whose nutation can grow out of the small-angle regime etd4 is sized for gets rk8 (session
     # 13: 10,000 s of this stack from 0.01 deg, unbounded, grew to 4.4 deg and drifted its momentum)
     assert choose_integrator("auto", lin, w, None, 1e-4, 0.05, growth=100.0) == "rk8"
+    assert choose_integrator("auto", lin, w, None, None, math.inf, growth=math.inf) == "rk8"  # not stiff
     assert nutation_growth(lin, 10000.0, None) == pytest.approx(math.exp(10000.0 / lin.tau_s))
     assert nutation_growth(lin, 30.0, None) < 1.1 and nutation_growth(lin, 1e5, 10.0) == 10.0
     # and that run itself, asked for rtol = 1e-4: rk8, healthy (etd4 raised the momentum drift at 9,750 s)
