@@ -261,15 +261,16 @@ def simulate(sm: SloshModel, rpm: float = 60.0, nutation_deg: float = 1.0, durat
              stop=None, start: str = "rate") -> History:
     """Simulate ``duration`` s of free spin from a ``nutation_deg`` initial nutation at ``rpm``.
 
-    dt: a fixed integrator step (s). Without it the steps are error-controlled, with relative tolerance
-    ``rtol`` (default :data:`SIMULATE_RTOL` for rk8, :data:`DEFAULT_RTOL` for etd4;
-    :mod:`slosh_pin.stepcontrol`): rk8 with DOP853's embedded
-    estimates, its steps at most one sample interval, or etd4 on a stiff stack or from within
-    ETD_SMALL_DEG (:func:`choose_integrator`); rk4, which has no estimate, at :func:`default_step`
-    (until session 13 a run without dt or rtol took rk8 at :func:`default_step`, 3-4x the steps on the
-    bundled models). integrator: one of :data:`INTEGRATORS` ("auto": see there). samples_per_spin:
-    recording rate (history memory is bounded by it, never every stage; a history over
-    :data:`MAX_HISTORY_BYTES` is refused up front). stop_growth: stop early once the nutation angle has grown (or decayed) by this
+    dt: a fixed integrator step (s). Without it the steps are error-controlled, with relative
+    tolerance ``rtol`` (default :data:`SIMULATE_RTOL` for rk8, :data:`DEFAULT_RTOL` for etd4;
+    :mod:`slosh_pin.stepcontrol`): rk8 with DOP853's embedded estimates, its steps at most one sample
+    interval, or etd4 on a stiff stack or from within ETD_SMALL_DEG while the nutation stays near
+    steady spin (:func:`choose_integrator`); rk4, which has no estimate, at :func:`default_step` (until
+    session 13 a run without dt or rtol took rk8 at :func:`default_step`, 3-4x the steps on the bundled
+    models). integrator: one of :data:`INTEGRATORS` ("auto": see there). samples_per_spin: recording
+    rate (history memory is bounded by it, never every stage; a history over
+    :data:`MAX_HISTORY_BYTES` is refused up front). stop_growth: stop early once the nutation angle has
+    grown (or decayed) by this
     factor from its initial value (keeps a fit in the small-angle regime); None runs the full duration.
     stop: a callable (History of the samples so far, arrays viewed not copied) -> bool, asked every
     few percent of the run: True ends it (the time-constant fit's precision rule,
@@ -338,8 +339,8 @@ def choose_integrator(integrator: str, lin, w: float, dt, rtol, nutation_deg: fl
     :data:`ETD_STIFF_LARGEST_DEG`, or for an error-controlled run (rtol looser than
     :data:`ETD_TIGHTEST_RTOL`) from within :data:`ETD_SMALL_DEG` (``nutation_deg``, deg; inf for a run
     from a given state) whose nutation cannot grow by more than ``growth`` (:func:`nutation_growth`)
-    beyond :data:`ETD_LARGEST_DEG`; else rk8
-    (error-controlled when rtol is given, else at its default step)."""
+    beyond :data:`ETD_LARGEST_DEG`; else rk8 (error-controlled: :func:`simulate_spin` gives a run
+    without dt or rtol :data:`SIMULATE_RTOL`)."""
     if integrator != "auto":
         return integrator
     if dt is None and lin is not None and not lin.unstable_modes.size:
@@ -459,7 +460,8 @@ def _stepper(spin: SteadySpin, name, lin, eq, dt, rtol, duration, sample):
     """(step(q, v, h) -> (q, v, error ratio), clock, first step h) of one run."""
     sm, dyn, w = spin.sm, spin.dynamics, spin.w
     model = sm.model
-    if dt is None and name in STEP_FACTOR and rtol is None:  # rk8/rk4 at their default fixed step
+    if dt is None and name in STEP_FACTOR and rtol is None:  # rk4 at its default fixed step (simulate_spin
+        # gives rk8 without dt an rtol)
         dt = default_step(spin, name)
     if dt is not None:
         h = _fixed_step(sm, dt)

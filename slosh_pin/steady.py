@@ -183,8 +183,11 @@ class SteadySpin:
         """A dict that etd4 (:class:`slosh_pin.expint.ETD4`, ``tables=``) keeps its phi-functions and step
         matrices in, one per (L, grid): they depend on nothing else, so the runs of one time constant on
         this steady spin (the amplitude's second run, a retry at a tighter rtol) compute them once."""
-        tables = self.__dict__.setdefault("_exponential_tables", {})
-        return tables.setdefault((float(grid), lin.shape, lin.tobytes()), {})
+        return self._exponential_tables.setdefault((float(grid), lin.shape, lin.tobytes()), {})
+
+    @cached_property
+    def _exponential_tables(self) -> dict:
+        return {}
 
     @cached_property
     def axes_length(self) -> float:
