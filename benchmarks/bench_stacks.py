@@ -33,7 +33,7 @@ import pinocchio as pin
 
 import slosh_pin as sp
 from slosh_pin.builder import Pendulum, Slug, core_for_totals, write_urdf
-from slosh_pin import integrate, kernels, pivot
+from slosh_pin import expint, integrate, kernels, pivot
 from slosh_pin.crosscheck import mjcf
 from slosh_pin.dynamics import Dynamics
 from slosh_pin.expint import ETD4, deviation_matrix
@@ -224,7 +224,9 @@ def mujoco_route(sm, rpm, m, ref: float, d0: float, converged: bool = False, lon
 def stage_costs(workdir, repeats: int) -> dict:
     """One right-hand side of a one-tank stack (triana_pendulum) against a bare pin.aba on the same
     state: Dynamics.acceleration (an rk8 stage's force evaluation), one etd4 stage (acceleration plus its
-    chart: N(z) = F(z) - L z), pin.aba alone."""
+    chart: N(z) = F(z) - L z) as the default run takes it (the C Remainder, when built) and as
+    ETD4.remainder's Python, pin.aba alone. The etd4 stage is timed off a step's start (u_b != 0: the
+    base's SE(3) calls too), as three of a step's four stages are."""
     sm = sp.load("triana_pendulum")
     lin = sp.linearize(sm, 60.0)
     eq = lin.equilibrium
@@ -232,19 +234,22 @@ def stage_costs(workdir, repeats: int) -> dict:
     q, v = eq.initial_state(sm, 1.0)
     tau = np.zeros(sm.model.nv)
     data = sm.model.createData()
-    etd = ETD4(sm.model, dyn.acceleration, eq.q, eq.v, deviation_matrix(lin.a, eq.v[:6]))
+    etd = ETD4(sm.model, dyn.acceleration, eq.q, eq.v, deviation_matrix(lin.a, eq.v[:6]), dynamics=dyn)
     z = etd.deviation(q, v)
+    z[-6:] = 1e-6 * np.arange(1.0, 7.0)  # a base chart off zero, as inside a step
+    out = np.empty(len(z))
     calls = {"pin.aba": lambda: pin.aba(sm.model, data, q, v, tau),
              "Dynamics.acceleration": lambda: dyn.acceleration(q, v),
-             "etd4 stage N(z)": lambda: etd.remainder(z)}
+             "etd4 stage N(z)": lambda: etd._stage(z, out),
+             "etd4 stage N(z), ETD4.remainder": lambda: etd.remainder(z, out)}
     if kernels.COMPILED:  # the same calls on the pure-Python path (no C kernels), interleaved with them
         def pure(fn):
             def call():
-                pivot.native = integrate.native = None
+                pivot.native = integrate.native = expint.native = None
                 try:
                     return fn()
                 finally:
-                    pivot.native = integrate.native = kernels.native
+                    pivot.native = integrate.native = expint.native = kernels.native
             return call
         # a Dynamics and an ETD4 bind their kernels when made (Dynamics.__init__, LieChart.joints_kernel):
         # made with the kernels off
@@ -365,6 +370,8 @@ def _run(workdir, quick: bool) -> dict:
     # the issue's 5 us stood against its machine's 2-3 us pin.aba: the same target as a ratio, which
     # does not depend on how fast this machine is
     targets["one stage of a one-tank stack <= 2x pin.aba"] = stages["Dynamics.acceleration"] <= 2 * stages["pin.aba"]
+    targets["one etd4 stage of a one-tank stack <= 5 us"] = stages["etd4 stage N(z)"] <= 5e-6
+    targets["one etd4 stage of a one-tank stack <= 2x pin.aba"] = stages["etd4 stage N(z)"] <= 2 * stages["pin.aba"]
     targets["4 x 2 simulate sweep < 60 s on 2 workers"] = sw["wall_s"] < 60 and not sw["errors"]
     text = "\n".join([
         table(["stack", "rpm", "tau linear (s)", "slosh_pin simulate (s)", "slosh_pin run",

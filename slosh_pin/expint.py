@@ -43,6 +43,9 @@ import numpy as np
 import pinocchio as pin
 
 from .integrate import LieChart
+from .kernels import native
+from .pivot import native_torque
+from .so3 import VECTORISE_FROM
 
 #: phi-functions by scaling, a Taylor polynomial and modified squaring (Skaflestad & Wright, "The
 #: scaling and modified squaring method for matrix functions related to the exponential", Appl.
@@ -189,7 +192,7 @@ class ETD4:
     order = 3
 
     def __init__(self, model: pin.Model, accel, q_eq: np.ndarray, v_eq: np.ndarray, lin: np.ndarray,
-                 grid: float = 0.0, tables: dict | None = None):
+                 grid: float = 0.0, tables: dict | None = None, dynamics=None):
         self.model, self.accel = model, accel
         self.grid = float(grid)  # s: phi at multiples of it come from phi(grid) (psi_multiple)
         # the matrices made of phi(t L) alone, kept in ``tables`` when given (one dict per (L, grid):
@@ -217,6 +220,25 @@ class ETD4:
         # z = (v - v_eq, u_j, u_b) -> the tangent (u_b, u_j) of pin.integrate, as one gather
         n = 2 * self.nv
         self._tangent = np.r_[n - 6:n, self.nv:n - 6]
+        # the stage: the C kernel (slosh_pin.kernels) when ``dynamics`` is what accel computes with the
+        # C pivot torques, else the Python remainder
+        self._stage = self._native_stage(dynamics) or self.remainder
+        self._base = self.q_eq.copy()  # _start_pose's buffer
+        self._blank = np.zeros(5 * n)  # step's stages: z0's u_b is zero (the chart is reset at every step)
+
+    def _native_stage(self, dynamics):
+        """``into(z, out)`` of the C Remainder for this step's model and L, or None where it does not
+        apply: no compiled kernels, no ``dynamics`` (a ``slosh_pin.dynamics.Dynamics`` whose
+        acceleration is ``accel``), a spring law or joint count the C pivot torques do not serve."""
+        if (native is None or dynamics is None or self.accel != dynamics.acceleration
+                or native_torque(dynamics.pivots) is None or self.chart.n >= VECTORISE_FROM):
+            return None
+        nv = self.nv
+        scratch = (np.zeros(nv), np.zeros(nv), np.zeros(nv), np.zeros(6))  # its dq, v, tau and u_b (it keeps them)
+        return native.Remainder(self.model, dynamics.data, np.ascontiguousarray(self.q_eq, float),
+                                np.ascontiguousarray(self.v_eq, float), self.xi_motion,
+                                np.ascontiguousarray(self.lin, float), dynamics.pivots.table, *scratch,
+                                pin.integrate, pin.aba, pin.exp6, pin.Jlog6).into
 
     def _multiple(self, tau: float) -> int:
         """m when tau is m >= 1 times ``grid`` to rounding, else 0."""
@@ -276,7 +298,6 @@ class ETD4:
         """F(z) = dz/dt (module doc): (dv/dt, Jr(u_j)^-1 v_j, Jr(u_b)^-1 (v_b - exp(u_b)^-1 xi)), into
         ``out`` (2 nv,) when given."""
         nv, nj = self.nv, 2 * self.nv - 6
-        self.evaluations += 1
         v = z[:nv] + self.v_eq
         dq = self._dq_joints
         dq[:] = z[nv:nj]
@@ -299,16 +320,25 @@ class ETD4:
         """z of the state (q, v) (u_b = 0: the chart is reset at every step)."""
         return self._deviation_into(q, v, np.empty(2 * self.nv))
 
-    def _deviation_into(self, q: np.ndarray, v: np.ndarray, z: np.ndarray) -> np.ndarray:
+    def _deviation_into(self, q: np.ndarray, v: np.ndarray, z: np.ndarray, base_zero: bool = False) -> np.ndarray:
+        """z of (q, v) written into ``z``; base_zero: its u_b entries are zero already."""
         nv = self.nv
         np.subtract(v, self.v_eq, out=z[:nv])
         z[nv:2 * nv - 6] = pin.difference(self.model, self.q_eq, q)[6:]
-        z[2 * nv - 6:] = 0.0
+        if not base_zero:
+            z[2 * nv - 6:] = 0.0
         return z
 
     def state(self, q: np.ndarray, z: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
         """(q, v) of z at the end of a step of h s that started at base pose q[:7]."""
-        return self._state_from(np.concatenate((q[:7], self.q_eq[7:])), z, h)
+        return self._state_from(self._start_pose(q), z, h)
+
+    def _start_pose(self, q: np.ndarray) -> np.ndarray:
+        """q's base pose with the joints at q_eq, in one buffer that this object rewrites (Pinocchio
+        returns new arrays, never it)."""
+        base = self._base
+        base[:7] = q[:7]
+        return base
 
     def _state_from(self, base: np.ndarray, z: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
         """(q, v) of z at h s into a step whose start pose is ``base`` (its joints at q_eq)."""
@@ -320,13 +350,14 @@ class ETD4:
         (3, n); without norm the ratio is the 2-norm of err."""
         c = self.coefficients(h)
         n = len(self.lin)
-        # the stages (z0, N0, Na, Nb, Nc) side by side in one new array: the final product reads them
-        # as one vector, and dense output keeps them (a new array a step: a rejected step's stages never
-        # overwrite the last accepted step's)
-        stages = np.empty(5 * n)
+        # the stages (z0, N0, Na, Nb, Nc) side by side in one new array (of zeros: z0's u_b is 0): the
+        # final product reads them as one vector, and dense output keeps them (a new array a step: a
+        # rejected step's stages never overwrite the last accepted step's)
+        stages = self._blank.copy()
         z0, n0, na, nb, nc = stages[:n], stages[n:2 * n], stages[2 * n:3 * n], stages[3 * n:4 * n], stages[4 * n:]
-        self._deviation_into(q, v, z0)
-        remainder = self.remainder
+        self._deviation_into(q, v, z0, base_zero=True)
+        self.evaluations += 4
+        remainder = self._stage
         remainder(z0, n0)
         e2z = c.e2.dot(z0)
         a = e2z + c.q.dot(n0)
@@ -359,7 +390,7 @@ class ETD4:
             return [self.dense(t) for t in taus]
         q, w = self._last[0], self._march_start()
         march = self._march_matrix(m * self.grid)
-        base = np.concatenate((q[:7], self.q_eq[7:]))  # the step's start pose, the joints at q_eq
+        base = self._start_pose(q)
         n, out = len(self.lin), []
         for tau in taus:
             w = march.dot(w)

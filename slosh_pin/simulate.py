@@ -471,7 +471,7 @@ def _stepper(spin: SteadySpin, name, lin, eq, dt, rtol, duration, sample):
                                   f"steps (more than MAX_STEPS = {MAX_STEPS:.0e}, days of CPU): shorten the run")
         clock = FixedSteps(h, n_steps, max(1, int(round(sample / h))))
         if name == "etd4":
-            etd = ETD4(model, dyn.acceleration, eq.q, eq.v, deviation_matrix(lin.a, eq.v[:6]))
+            etd = ETD4(model, dyn.acceleration, eq.q, eq.v, deviation_matrix(lin.a, eq.v[:6]), dynamics=dyn)
             return (lambda q, v, h: etd.step(q, v, h)), clock, h
         fixed = RKMK(model, dyn.acceleration, h, tableau(name), LieChart(model))
         return (lambda q, v, h: (*fixed.step(q, v), 0.0)), clock, h
@@ -479,7 +479,8 @@ def _stepper(spin: SteadySpin, name, lin, eq, dt, rtol, duration, sample):
                     ATOL_FRACTION * (rtol or DEFAULT_RTOL))
     if name == "etd4":
         lmat, grid = deviation_matrix(lin.a, eq.v[:6]), sample / 2
-        etd = ETD4(model, dyn.acceleration, eq.q, eq.v, lmat, grid=grid, tables=spin.exponential_tables(lmat, grid))
+        etd = ETD4(model, dyn.acceleration, eq.q, eq.v, lmat, grid=grid, tables=spin.exponential_tables(lmat, grid),
+                   dynamics=dyn)
         clock = StepLadder(sample, duration, etd.order, ETD_HIGHEST)
         # from the sample interval up, climbing only on a small error ratio: etd4's O(h^3) estimate dips at
         # some longer steps (measured: 0.78 at a one-spin step whose actual error was 7x the tolerance, on

@@ -7,7 +7,7 @@ import pinocchio as pin
 import pytest
 
 import slosh_pin as sp
-from slosh_pin import integrate, kernels, pivot
+from slosh_pin import expint, integrate, kernels, pivot
 from slosh_pin.pivot import UNSPRUNG, joint_torque3, pivots_of
 from slosh_pin.so3 import jr_inv_apply3
 
@@ -67,17 +67,21 @@ def test_kernels_refuse_bad_arguments_cleanly():
 
 @needs_c
 def test_a_run_is_the_same_with_or_without_the_kernels(monkeypatch, triana_pendulum, tmp_path):
-    """A whole default time constant (etd4, the chart and the torques at every stage) and a fixed-step
-    rk8 run: identical with the C kernels and with the Python path; a non-contiguous rate vector
-    falls back to Python with the same torque."""
+    """A fixed-step rk8 run (the chart and the torques at every stage): identical with the C kernels and
+    with the Python path. A whole default time constant (etd4, whose stage is the C Remainder): the
+    same to rounding (the Remainder sums in another order than BLAS), the same steps and samples."""
     with_c = sp.time_constant(triana_pendulum, 60.0, "simulate")
     run_c = sp.simulate(triana_pendulum, 60.0, nutation_deg=1.0, duration=20.0)
     monkeypatch.setattr(pivot, "native", None)
     monkeypatch.setattr(integrate, "native", None)
+    monkeypatch.setattr(expint, "native", None)
     without = sp.time_constant(triana_pendulum, 60.0, "simulate")
     run_py = sp.simulate(triana_pendulum, 60.0, nutation_deg=1.0, duration=20.0)
-    assert with_c.tau_s == without.tau_s and with_c.tau_err_s == without.tau_err_s
-    np.testing.assert_array_equal(with_c.detail[1].q, without.detail[1].q)
+    assert with_c.tau_s == pytest.approx(without.tau_s, rel=1e-12)
+    assert with_c.tau_err_s == pytest.approx(without.tau_err_s, rel=1e-9)
+    hc, hp = with_c.detail[1], without.detail[1]
+    np.testing.assert_array_equal(hc.t, hp.t)
+    np.testing.assert_allclose(hc.q, hp.q, rtol=0, atol=1e-13)
     np.testing.assert_array_equal(run_c.q, run_py.q)
     np.testing.assert_array_equal(run_c.v, run_py.v)
     assert math.isfinite(with_c.tau_s)
@@ -165,3 +169,90 @@ def test_etd4_binds_the_chart_kernel_bit_equal(triana_pendulum, monkeypatch):
     for scale in (1e-6, 1e-3, 1.0):
         z = scale * rng.normal(size=2 * model.nv)
         assert np.array_equal(fast.remainder(z), slow.remainder(z))
+
+
+def _mixed_stack(tmp_path):
+    """Three pendulums (one off-axis, sprung unequally, one heavily damped) and an off-centre slug on a
+    core with products of inertia: every branch of the Remainder's torques and chart."""
+    from slosh_pin import builder
+    tanks = [builder.Pendulum("p0", "b0", (0.3, 0.0, 0.4), (0.0, 0.0, -0.2), 20.0, (0.2, 0.2, 0.05),
+                              (40.0, 60.0, 10.0), (2.0, 3.0, 1.0)),
+             builder.Pendulum("p1", "b1", (-0.2, 0.25, 0.1), (0.05, 0.0, -0.3), 15.0, (0.1, 0.15, 0.04),
+                              (0.0, 0.0, 0.0), (1.0, 1.0, 1.0)),
+             builder.Pendulum("p2", "b2", (0.0, -0.3, -0.2), (0.0, 0.0, -0.1), 2.0, (0.05, 0.05, 0.05),
+                              (5.0, 5.0, 5.0), (60.0, 60.0, 60.0)),
+             builder.Slug("s0", "slug", (0.1, 0.1, 0.6), 30.0, 0.8, 4.0)]
+    core = builder.RigidPart("core", 900.0, (0.0, 0.0, 0.0), ((400.0, 12.0, -8.0), (12.0, 380.0, 5.0),
+                                                              (-8.0, 5.0, 250.0)))
+    path = tmp_path / "mixed.urdf"
+    path.write_text(builder.write_urdf("mixed", core, tanks))
+    return sp.load(path)
+
+
+def _etd(sm, rpm=55.0):
+    from slosh_pin.dynamics import Dynamics
+    from slosh_pin.expint import ETD4, deviation_matrix
+    lin = sp.linearize(sm, rpm)
+    eq = lin.equilibrium
+    dyn = Dynamics(sm)
+    return ETD4(sm.model, dyn.acceleration, eq.q, eq.v, deviation_matrix(lin.a, eq.v[:6]), dynamics=dyn)
+
+
+@needs_c
+def test_etd4_stage_kernel_agrees_with_the_python_remainder(triana_pendulum, tmp_path):
+    """The C Remainder (etd4's whole stage) against ETD4.remainder's Python path, from states 1e-8 to
+    1 rad off steady spin, with the base chart u_b zero (a step's start) and not: equal to rounding of
+    the sums (1e-13 of |L| |z|, the size of the cancelling terms), on the Triana pendulum and a
+    four-tank stack with products of inertia, an unsprung pendulum and a slug."""
+    for sm in (triana_pendulum, _mixed_stack(tmp_path)):
+        etd = _etd(sm)
+        assert etd._stage != etd.remainder  # the kernel serves this stack
+        n = len(etd.lin)
+        rng = np.random.default_rng(12)
+        for scale in (1e-8, 1e-5, 1e-2, 1.0):
+            for base_zero in (True, False):
+                z = scale * rng.normal(size=n)
+                if base_zero:
+                    z[n - 6:] = 0.0
+                want = etd.remainder(z)
+                got = np.full(n, np.nan)
+                etd._stage(z, got)
+                size = np.abs(etd.lin).dot(np.abs(z)) + np.abs(want)
+                assert np.all(np.abs(got - want) <= 1e-13 * size.max()), (sm.name, scale, base_zero)
+
+
+def test_the_stage_kernels_zero_chart_shortcut_is_pinocchios_own_value():
+    """At u_b = 0 the Remainder writes the base rows as v_b - xi without calling Pinocchio: that is
+    what pin.Jlog6(pin.exp6(0)) (v_b - exp6(0).actInv(xi)) gives, bit for bit."""
+    rng = np.random.default_rng(13)
+    pose = pin.exp6(np.zeros(6))
+    assert np.array_equal(pin.Jlog6(pose), np.eye(6))
+    for _ in range(20):
+        xi = rng.normal(size=6) * 10.0 ** rng.uniform(-3, 2)
+        vb = xi + rng.normal(size=6) * 1e-4
+        assert np.array_equal(pin.Jlog6(pose).dot(vb - pose.actInv(pin.Motion(xi)).vector), vb - xi)
+
+
+@needs_c
+def test_etd4_stage_kernel_refuses_what_it_cannot_serve(triana_pendulum):
+    """Sizes that do not fit one model are refused at construction, arrays of the wrong length or
+    type at the call; a state whose chart overflows raises what the Python path raises."""
+    etd = _etd(triana_pendulum)
+    nv, n = etd.nv, len(etd.lin)
+    args = lambda lin: (etd.model, etd.model.createData(), etd.q_eq, etd.v_eq, etd.xi_motion, lin,  # noqa: E731
+                        pivots_of(triana_pendulum).table, np.zeros(nv), np.zeros(nv), np.zeros(nv), np.zeros(6),
+                        pin.integrate, pin.aba, pin.exp6, pin.Jlog6)
+    with pytest.raises(ValueError, match="sizes"):
+        kernels.native.Remainder(*args(np.zeros((n - 1, n - 1))))
+    into = kernels.native.Remainder(*args(np.ascontiguousarray(etd.lin))).into
+    with pytest.raises(ValueError, match="2 nv"):
+        into(np.zeros(n - 1), np.zeros(n - 1))
+    with pytest.raises(TypeError, match="float64"):
+        into(np.zeros(n, np.float32), np.zeros(n))
+    z = np.zeros(n)
+    z[nv] = np.inf  # a joint's chart at infinity: math.sin's domain error on both paths
+    with pytest.raises(ValueError) as python:
+        etd.remainder(z)
+    with pytest.raises(ValueError) as native:
+        into(z, np.zeros(n))
+    assert str(native.value) == str(python.value)
