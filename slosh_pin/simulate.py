@@ -1,6 +1,7 @@
 """Time-domain simulation of the spinning stack (the paper's method): RKMK on the Lie group."""
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -486,7 +487,7 @@ def _stepper(spin: SteadySpin, name, lin, eq, dt, rtol, duration, sample):
         # some longer steps (measured: 0.78 at a one-spin step whose actual error was 7x the tolerance, on
         # an off-axis slug stack), and a run started at the top rung settled on one (2x faster, less right)
         clock.start(sample)
-        return _Scheme(lambda q, v, h: etd.step(q, v, h, tol.of_deviations), etd.dense_many), clock, sample
+        return _Scheme(functools.partial(etd.step, norm=tol.of_deviations), etd.dense_many), clock, sample
     rk = AdaptiveRKMK(model, dyn.acceleration, LieChart(model))
     # rk8 steps stay within one sample interval: longer DOP853 steps pass its embedded estimate yet drift
     # Q by up to 5e-4 of 1/tau (fit.integration_error measures it), which the stop rule would then wait on
@@ -622,6 +623,7 @@ def _run(step, clock, health, rec, q, v, stop_growth, stop, bar) -> float:
     # the start is judged with the first batch (its checks set the references: the first row judged
     # first), not alone: a batch costs ~0.3 ms whatever its size, and nothing stops a run at its start
     stops = _Stops(rec, stop_growth, stop, bar)
+    advance = step.step if isinstance(step, _Scheme) else step  # (one call less per step)
     k = rejected = 0
     h_max = 0.0
     # a diverging state is reported by the health checks, not by numpy's overflow warnings
@@ -631,7 +633,7 @@ def _run(step, clock, health, rec, q, v, stop_growth, stop, bar) -> float:
             h = clock.h(j)
             health.h = h
             try:
-                q1, v1, ratio = step(q, v, h)
+                q1, v1, ratio = advance(q, v, h)
             # Pinocchio/numpy on a garbage state; ArithmeticError: the joints' float arithmetic (a zero
             # quaternion) in Python or in the C kernels, which raise what Python would
             except (RuntimeError, ValueError, ArithmeticError, np.linalg.LinAlgError) as e:
@@ -640,7 +642,9 @@ def _run(step, clock, health, rec, q, v, stop_growth, stop, bar) -> float:
                 # (the judge of a first batch moved t and h to the start's: this failure is the step's)
                 health.t, health.h = clock.t + h, h
                 raise health.fail(k + 1, f"the integrator step failed ({type(e).__name__}: {e})", q) from None
-            finite = np.isfinite(q1).all() and np.isfinite(v1).all()
+            # (two dot products are finite when every entry is; a huge finite state can overflow them,
+            # so then the entries are looked at one by one)
+            finite = math.isfinite(q1.dot(q1) + v1.dot(v1)) or (np.isfinite(q1).all() and np.isfinite(v1).all())
             if not clock.judge(j, ratio if finite else math.inf):
                 rejected += 1
                 if rejected < MAX_REJECTED:
