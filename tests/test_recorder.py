@@ -156,3 +156,27 @@ def test_a_step_failing_before_the_first_batch_reports_its_own_step(monkeypatch,
     with pytest.raises(sp.SloshModelError) as e:
         sp.simulate(triana_pendulum, 60.0, duration=200.0, integrator=integrator, rtol=1e-6)
     assert f"dt = {taken[-1]:.6g} s" in str(e.value) and "RuntimeError: forced" in str(e.value)
+
+
+def test_row_bytes_is_what_the_recorder_allocates(triana_pendulum, tmp_path):
+    """The up-front size refusal (MAX_HISTORY_BYTES) reads _Recorder.row_bytes: it must equal the bytes
+    per sample of every array _Recorder.__init__ allocates (a two-joint stack and the one-joint Triana)."""
+    from slosh_pin import builder
+    tanks = [builder.Pendulum(f"p{i}", f"b{i}", (0.2 * i, 0.0, 0.3), (0.0, 0.0, -0.2), 10.0, (0.1, 0.1, 0.02),
+                              (20.0, 20.0, 5.0), (1.0, 1.0, 1.0)) for i in range(2)]
+    path = tmp_path / "two.urdf"
+    path.write_text(builder.write_urdf("two", builder.RigidPart("core", 500.0, (0, 0, 0), (300.0, 290.0, 200.0)),
+                                       tanks))
+    for sm in (triana_pendulum, sp.load(path)):
+        dyn = Dynamics(sm)
+        rows = 17
+        rec = simulate_module._Recorder(sm, dyn, np.array([0.0, 0.0, 1.0]), rows, 6.28, "rk8", (0.0, 0.0))
+        arrays, seen = [], set()
+        for value in vars(rec).values():
+            if isinstance(value, np.ndarray) and value.ndim >= 1 and len(value) == rows:
+                base = value if value.base is None else value.base  # views of one allocation count once
+                if id(base) not in seen:
+                    seen.add(id(base))
+                    arrays.append(base)
+        per_row = sum(a.nbytes for a in arrays) // rows
+        assert per_row == simulate_module._Recorder.row_bytes(sm.model.nq, sm.model.nv, dyn.pivots.n)
