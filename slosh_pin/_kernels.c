@@ -185,6 +185,7 @@ typedef struct {
     PyObject *v_eq, *lin, *table, *name_actinv, *name_vector;
     Py_buffer b_dq, b_vbuf, b_tau, b_ub, b_veq, b_lin, b_table;
     int held;  /* how many of the buffers above are held (released in that order) */
+    int busy;  /* inside into: its Pinocchio callbacks may run Python, which must not re-enter */
     Py_ssize_t nv, nq, n, rows;
     double *lin_t, *acc;  /* L transposed (column c of L at c n) and L z: the product as independent rows */
 } Remainder;
@@ -217,6 +218,14 @@ static void remainder_dealloc(Remainder *self)
 static int remainder_init(Remainder *self, PyObject *args, PyObject *kwds)
 {
     PyObject *model, *data, *q_eq, *v_eq, *xi, *lin, *table, *dq, *vbuf, *tau, *ub, *integrate, *aba, *exp6, *jlog6;
+    if (self->busy) {  /* a callback re-initialising the object under into would free what into reads */
+        PyErr_SetString(PyExc_RuntimeError, "Remainder: __init__ inside its own into");
+        return -1;
+    }
+    if (kwds != NULL && PyDict_GET_SIZE(kwds) != 0) {
+        PyErr_SetString(PyExc_TypeError, "Remainder takes no keyword arguments");
+        return -1;
+    }
     if (!PyArg_ParseTuple(args, "OOOOOOOOOOOOOOO", &model, &data, &q_eq, &v_eq, &xi, &lin, &table, &dq, &vbuf,
                           &tau, &ub, &integrate, &aba, &exp6, &jlog6))
         return -1;
@@ -240,6 +249,8 @@ static int remainder_init(Remainder *self, PyObject *args, PyObject *kwds)
     int bad = nv < 6 || self->b_dq.len != 8 * nv || self->b_vbuf.len != 8 * nv || self->b_tau.len != 8 * nv
               || self->b_ub.len != 48 || self->b_lin.len != 8 * self->n * self->n
               || (self->b_table.len % (8 * 9)) != 0 || (nv - 6) % 3 != 0;
+    for (int i = 0; i < 6 && !bad; i++)  /* the chart step and the torques leave the base's entries at zero */
+        bad = ((double *)self->b_dq.buf)[i] != 0.0 || ((double *)self->b_tau.buf)[i] != 0.0;
     const double *tab = self->b_table.buf;
     for (Py_ssize_t r = 0; r < self->rows && !bad; r++) {
         Py_ssize_t iq = (Py_ssize_t)tab[9 * r], iv = (Py_ssize_t)tab[9 * r + 1];
@@ -247,7 +258,7 @@ static int remainder_init(Remainder *self, PyObject *args, PyObject *kwds)
     }
     if (bad) {
         remainder_release(self);
-        PyErr_SetString(PyExc_ValueError, "Remainder: the arrays' sizes do not fit one model (nv >= 6, n = 2 nv)");
+        PyErr_SetString(PyExc_ValueError, "Remainder: the arrays' sizes do not fit one model (nv >= 6, n = 2 nv; dq, tau zero in 0..5)");
         return -1;
     }
     Py_ssize_t n = self->n;
@@ -278,12 +289,17 @@ static PyObject *remainder_into(Remainder *self, PyObject *const *args, Py_ssize
         PyErr_SetString(PyExc_ValueError, "Remainder was not initialised");
         return NULL;
     }
+    if (self->busy) {  /* its scratch arrays are in use */
+        PyErr_SetString(PyExc_RuntimeError, "Remainder.into called inside its own into");
+        return NULL;
+    }
     Py_buffer bz, bo;
     if (get(args[0], &bz, 0, "z") < 0) return NULL;
     if (get(args[1], &bo, 1, "out") < 0) { PyBuffer_Release(&bz); return NULL; }
     PyObject *q = NULL, *acc = NULL, *pose = NULL, *moved = NULL, *vec = NULL, *jac = NULL;
     PyObject *result = NULL;
     const Py_ssize_t nv = self->nv, n = self->n, nj = n - 6;
+    self->busy = 1;
     if (bz.len != 8 * n || bo.len != 8 * n) {
         PyErr_SetString(PyExc_ValueError, "into: z and out must have 2 nv entries");
         goto done;
@@ -367,6 +383,7 @@ linear:
     Py_INCREF(Py_None);
     result = Py_None;
 done:
+    self->busy = 0;
     Py_XDECREF(q); Py_XDECREF(acc); Py_XDECREF(pose); Py_XDECREF(moved); Py_XDECREF(vec); Py_XDECREF(jac);
     PyBuffer_Release(&bz); PyBuffer_Release(&bo);
     return result;

@@ -129,6 +129,12 @@ def time_constant_at(spin: SteadySpin, method: str = "linear", nutation_deg: flo
     if method not in METHODS:
         raise SloshModelError(f"method={method!r}: choose one of {', '.join(METHODS)}")
     lin = spin.check_time_constant()  # refuses what has no time constant, before any run
+    if method == "simulate" and not np.any(spin.dynamics.pivots.damping):
+        # (the fit would chase a rate of zero through rounding for SIM_DURATION s, then suggest a longer run)
+        raise SloshModelError(
+            f"{spin.sm.source}: method='simulate' on a stack without a pivot damper (every slosh joint's "
+            "damping is 0, or there is no slosh joint): nothing dissipates energy, so the nutation neither "
+            "grows nor decays and there is no growth to fit (1/tau = 0; method='linear' gives it to rounding)")
     if method == "linear":
         # progress is display only: harmless to a linear time constant
         given = [k for k, v in (("nutation_deg", nutation_deg), ("duration", duration),

@@ -6,6 +6,7 @@ import base64
 import errno
 import io
 import json
+import math
 import os
 import re
 import resource
@@ -545,3 +546,22 @@ def test_json_is_valid_and_a_closed_pipe_is_quiet(tmp_path):
     p.stdout.close()  # as `| head -c0` does
     err = p.stderr.read().decode()
     assert p.wait(timeout=120) == 0 and err == "", err
+
+
+def test_a_simulated_time_constant_without_any_damper_is_refused(tmp_path, triana_pendulum):
+    """No pivot damper (a rigid core alone, or every damping zero): energy is conserved exactly, so there
+    is no growth to fit. The simulation is refused up front with that reason, where it used to run
+    600 s and report tau = -2e12 +/- 3e12 s with advice to run longer (an independent review); linear
+    gives 1/tau = 0 to rounding (tau = inf, or a huge tau inside a larger error bar); a stack with one
+    damper left still runs."""
+    from slosh_pin import builder
+    path = tmp_path / "rigid.urdf"
+    path.write_text(builder.write_urdf("rigid", builder.RigidPart("core", 500.0, (0, 0, 0), (300.0, 290.0, 200.0)),
+                                       []))
+    for sm in (sp.load(path), triana_pendulum.with_params(tank_pivot_damping=0.0)):
+        lin = sp.time_constant(sm, 60.0, "linear")
+        assert lin.tau_s == math.inf or lin.tau_err_s > abs(lin.tau_s) > 1e12
+        with pytest.raises(sp.SloshModelError, match="without a pivot damper") as e:
+            sp.time_constant(sm, 60.0, "simulate")
+        assert sm.source in str(e.value)
+    assert math.isfinite(sp.time_constant(triana_pendulum, 60.0, "simulate").tau_s)

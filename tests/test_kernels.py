@@ -68,8 +68,12 @@ def test_kernels_refuse_bad_arguments_cleanly():
 @needs_c
 def test_a_run_is_the_same_with_or_without_the_kernels(monkeypatch, triana_pendulum, tmp_path):
     """A fixed-step rk8 run (the chart and the torques at every stage): identical with the C kernels and
-    with the Python path. A whole default time constant (etd4, whose stage is the C Remainder): the
-    same to rounding (the Remainder sums in another order than BLAS), the same steps and samples."""
+    with the Python path. A whole default time constant (etd4, whose stage is the C Remainder, which
+    sums in another order than BLAS): the same samples, the states to rounding, tau within a hundredth
+    of its error bar. The error bar itself is only an estimate, and its discrete choices (the tone,
+    the blocks) can flip at rounding: an independent review measured it moving by up to 12% between
+    the two paths on 50 random stacks (tau by at most 2.9e-6), as a 2e-16 nudge of the Python path's
+    right-hand side moves it; so it is held to 25% here."""
     with_c = sp.time_constant(triana_pendulum, 60.0, "simulate")
     run_c = sp.simulate(triana_pendulum, 60.0, nutation_deg=1.0, duration=20.0)
     monkeypatch.setattr(pivot, "native", None)
@@ -77,11 +81,12 @@ def test_a_run_is_the_same_with_or_without_the_kernels(monkeypatch, triana_pendu
     monkeypatch.setattr(expint, "native", None)
     without = sp.time_constant(triana_pendulum, 60.0, "simulate")
     run_py = sp.simulate(triana_pendulum, 60.0, nutation_deg=1.0, duration=20.0)
-    assert with_c.tau_s == pytest.approx(without.tau_s, rel=1e-12)
-    assert with_c.tau_err_s == pytest.approx(without.tau_err_s, rel=1e-9)
+    assert abs(with_c.tau_s - without.tau_s) <= 0.01 * without.tau_err_s
+    assert with_c.tau_err_s == pytest.approx(without.tau_err_s, rel=0.25)
     hc, hp = with_c.detail[1], without.detail[1]
     np.testing.assert_array_equal(hc.t, hp.t)
-    np.testing.assert_allclose(hc.q, hp.q, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(hc.q, hp.q, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(hc.v, hp.v, rtol=0, atol=1e-12 * np.abs(hp.v).max())
     np.testing.assert_array_equal(run_c.q, run_py.q)
     np.testing.assert_array_equal(run_c.v, run_py.v)
     assert math.isfinite(with_c.tau_s)
@@ -244,6 +249,10 @@ def test_etd4_stage_kernel_refuses_what_it_cannot_serve(triana_pendulum):
                         pin.integrate, pin.aba, pin.exp6, pin.Jlog6)
     with pytest.raises(ValueError, match="sizes"):
         kernels.native.Remainder(*args(np.zeros((n - 1, n - 1))))
+    with pytest.raises(TypeError, match="keyword"):
+        kernels.native.Remainder(*args(np.ascontiguousarray(etd.lin)), strict=True)
+    with pytest.raises(ValueError, match="not initialised"):
+        kernels.native.Remainder.__new__(kernels.native.Remainder).into(np.zeros(n), np.zeros(n))
     into = kernels.native.Remainder(*args(np.ascontiguousarray(etd.lin))).into
     with pytest.raises(ValueError, match="2 nv"):
         into(np.zeros(n - 1), np.zeros(n - 1))
@@ -256,3 +265,36 @@ def test_etd4_stage_kernel_refuses_what_it_cannot_serve(triana_pendulum):
     with pytest.raises(ValueError) as native:
         into(z, np.zeros(n))
     assert str(native.value) == str(python.value)
+
+
+@needs_c
+def test_etd4_stage_kernel_refuses_to_be_reentered(triana_pendulum):
+    """A Pinocchio callable that re-initialises or re-calls the Remainder from inside its own call
+    (which would free or overwrite what the call is reading: an independent review found a heap
+    overflow that way) gets a RuntimeError; the object works again afterwards."""
+    etd = _etd(triana_pendulum)
+    nv, n = etd.nv, len(etd.lin)
+    holder = {}
+
+    def args(aba):
+        return (etd.model, etd.model.createData(), etd.q_eq, etd.v_eq, etd.xi_motion, np.ascontiguousarray(etd.lin),
+                pivots_of(triana_pendulum).table, np.zeros(nv), np.zeros(nv), np.zeros(nv), np.zeros(6),
+                pin.integrate, aba, pin.exp6, pin.Jlog6)
+
+    def reinit(*a):
+        holder["r"].__init__(*args(pin.aba))
+        return pin.aba(*a)
+
+    def recall(*a):
+        holder["r"].into(np.zeros(n), np.zeros(n))
+        return pin.aba(*a)
+    z = 1e-4 * np.random.default_rng(14).normal(size=n)
+    want = etd.remainder(z)
+    for hostile, message in ((reinit, "__init__ inside"), (recall, "into called inside")):
+        holder["r"] = kernels.native.Remainder(*args(hostile))
+        with pytest.raises(RuntimeError, match=message):
+            holder["r"].into(z, np.zeros(n))
+        holder["r"].__init__(*args(pin.aba))
+        out = np.zeros(n)
+        holder["r"].into(z, out)
+        assert np.abs(out - want).max() <= 1e-13 * (np.abs(etd.lin).dot(np.abs(z)).max() + np.abs(want).max())
