@@ -44,8 +44,6 @@ import pinocchio as pin
 
 from .integrate import LieChart
 from .kernels import native
-from .pivot import native_torque
-from .so3 import VECTORISE_FROM
 
 #: phi-functions by scaling, a Taylor polynomial and modified squaring (Skaflestad & Wright, "The
 #: scaling and modified squaring method for matrix functions related to the exponential", Appl.
@@ -229,9 +227,11 @@ class ETD4:
     def _native_stage(self, dynamics):
         """``into(z, out)`` of the C Remainder for this step's model and L, or None where it does not
         apply: no compiled kernels, no ``dynamics`` (a ``slosh_pin.dynamics.Dynamics`` whose
-        acceleration is ``accel``), a spring law or joint count the C pivot torques do not serve."""
+        acceleration is ``accel``), a joint whose spring law has no C form (only the rotation-vector law
+        has). Any number of joints: unlike numpy's vectorised path, which beats plain Python floats from
+        VECTORISE_FROM joints on, a C loop over the joints beats both at every count."""
         if (native is None or dynamics is None or self.accel != dynamics.acceleration
-                or native_torque(dynamics.pivots) is None or self.chart.n >= VECTORISE_FROM):
+                or not dynamics.pivots.fast):
             return None
         nv = self.nv
         scratch = (np.zeros(nv), np.zeros(nv), np.zeros(nv), np.zeros(6))  # its dq, v, tau and u_b (it keeps them)

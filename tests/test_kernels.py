@@ -194,6 +194,19 @@ def _mixed_stack(tmp_path):
     return sp.load(path)
 
 
+def _ring(tmp_path, n):
+    """n equal pendulums round the spin axis (the C stage serves any count; the other kernels stop at
+    VECTORISE_FROM joints, where Dynamics takes numpy's vectorised torques)."""
+    from slosh_pin import builder
+    tanks = [builder.Pendulum(f"p{i}", f"b{i}", (0.4 * math.cos(2 * math.pi * i / n), 0.4 * math.sin(2 * math.pi * i / n),
+                                                 0.2), (0.0, 0.0, -0.15), 8.0, (0.05, 0.05, 0.02), (30.0, 30.0, 5.0),
+                              (1.5, 1.5, 1.5)) for i in range(n)]
+    path = tmp_path / f"ring{n}.urdf"
+    path.write_text(builder.write_urdf(f"ring{n}", builder.RigidPart("core", 800.0, (0, 0, 0), (420.0, 400.0, 300.0)),
+                                       tanks))
+    return sp.load(path)
+
+
 def _etd(sm, rpm=55.0):
     from slosh_pin.dynamics import Dynamics
     from slosh_pin.expint import ETD4, deviation_matrix
@@ -208,8 +221,9 @@ def test_etd4_stage_kernel_agrees_with_the_python_remainder(triana_pendulum, tmp
     """The C Remainder (etd4's whole stage) against ETD4.remainder's Python path, from states 1e-8 to
     1 rad off steady spin, with the base chart u_b zero (a step's start) and not: equal to rounding of
     the sums (1e-13 of |L| |z|, the size of the cancelling terms), on the Triana pendulum and a
-    four-tank stack with products of inertia, an unsprung pendulum and a slug."""
-    for sm in (triana_pendulum, _mixed_stack(tmp_path)):
+    four-tank stack with products of inertia, an unsprung pendulum and a slug, and seven pendulums (more
+    than the other kernels serve: Dynamics then takes numpy's vectorised torques)."""
+    for sm in (triana_pendulum, _mixed_stack(tmp_path), _ring(tmp_path, 7)):
         etd = _etd(sm)
         assert etd._stage != etd.remainder  # the kernel serves this stack
         n = len(etd.lin)
