@@ -627,7 +627,7 @@ def _run(step, clock, health, rec, q, v, stop_growth, stop, bar) -> float:
     k = rejected = 0
     h_max = 0.0
     # a diverging state is reported by the health checks, not by numpy's overflow warnings
-    with np.errstate(over="ignore", invalid="ignore"):
+    with np.errstate(over="ignore", invalid="ignore", under="ignore"):  # (under: the finiteness dots)
         while not clock.done:
             j = clock.proposal()
             h = clock.h(j)

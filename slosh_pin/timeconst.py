@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 import numbers
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -96,6 +96,21 @@ class TimeConstant:
         return not abs(self.tau_s - other.tau_s) <= k * err
 
 
+class NoGrowthToFit(SloshModelError):
+    """method="simulate" refused because the linear nutation growth rate is zero to rounding
+    (:func:`no_growth`)."""
+
+
+def no_growth(lin) -> bool:
+    """True when a linearisation's nutation growth rate 1/tau is zero within its rounding bound: tau
+    infinite, or its error bar as large as it. Then nothing dissipates energy along the nutation: no
+    damper at all (energy is conserved exactly), or dampers only on axes the nutation does not move. Not
+    the same as "no damping": a stack spun about its minor axis can grow without any (an undamped slosh
+    mode coupled to the nutation, a conservative instability; an independent review found 3 of 175
+    random undamped stacks so), and then the linear tau is finite and a simulation runs."""
+    return not math.isfinite(lin.tau_s) or not (lin.tau_err_s < abs(lin.tau_s))
+
+
 def time_constant(sm: SloshModel, rpm: float = 60.0, method: str = "linear", **sim_options) -> TimeConstant:
     """Nutation time constant at ``rpm`` by ``method`` ("linear" or "simulate").
 
@@ -111,7 +126,8 @@ def time_constant(sm: SloshModel, rpm: float = 60.0, method: str = "linear", **s
     (docs/stability.md) and both refuse, with a SloshModelError, what has no nutation time
     constant: spin about the intermediate axis, a stack with no nutation, or steady spin that a slosh
     mode makes unstable (:meth:`slosh_pin.steady.SteadySpin.check_time_constant`). (``simulate``
-    itself runs such stacks: it only shows what happens.)
+    itself runs such stacks: it only shows what happens.) "simulate" also refuses (:class:`NoGrowthToFit`)
+    a stack whose linear growth rate is zero to rounding (:func:`no_growth`): there is nothing to fit.
     """
     return time_constant_at(SteadySpin.from_rpm(sm, rpm), method, **sim_options)
 
@@ -129,12 +145,13 @@ def time_constant_at(spin: SteadySpin, method: str = "linear", nutation_deg: flo
     if method not in METHODS:
         raise SloshModelError(f"method={method!r}: choose one of {', '.join(METHODS)}")
     lin = spin.check_time_constant()  # refuses what has no time constant, before any run
-    if method == "simulate" and not np.any(spin.dynamics.pivots.damping):
+    if method == "simulate" and no_growth(lin):
         # (the fit would chase a rate of zero through rounding for SIM_DURATION s, then suggest a longer run)
-        raise SloshModelError(
-            f"{spin.sm.source}: method='simulate' on a stack without a pivot damper (every slosh joint's "
-            "damping is 0, or there is no slosh joint): nothing dissipates energy, so the nutation neither "
-            "grows nor decays and there is no growth to fit (1/tau = 0; method='linear' gives it to rounding)")
+        raise NoGrowthToFit(
+            f"{spin.sm.source}: method='simulate' at {spin.rpm:g} rpm: the linearisation's nutation growth rate "
+            f"is zero within its rounding bound (tau = {lin.tau_s:.3g} +/- {lin.tau_err_s:.3g} s): no damper "
+            "acts on the nutation (none in the stack, or none on an axis it moves), so there is no growth to fit "
+            "(method='linear' reports it)")
     if method == "linear":
         # progress is display only: harmless to a linear time constant
         given = [k for k, v in (("nutation_deg", nutation_deg), ("duration", duration),
@@ -283,8 +300,14 @@ def precision_shortfall(fit, hist: History, precision: float, tightest: float | 
 
 def time_constants(sm: SloshModel, rpm: float = 60.0, method: str = "both", **options) -> list[TimeConstant]:
     """:func:`time_constant` for "linear", "simulate" or "both" (a list, linear first), about one
-    :class:`~slosh_pin.steady.SteadySpin`; with "both" the simulation's options go to it alone."""
+    :class:`~slosh_pin.steady.SteadySpin`; with "both" the simulation's options go to it alone, and where
+    the simulation is refused for want of growth (:class:`NoGrowthToFit`) the list holds the linear
+    answer alone, that reason its warning."""
     spin = SteadySpin.from_rpm(sm, rpm)
-    methods = METHODS if method == "both" else (method,)
-    return [time_constant_at(spin, m, **({} if (m == "linear" and method == "both") else options))
-            for m in methods]
+    if method != "both":
+        return [time_constant_at(spin, method, **options)]
+    lin = time_constant_at(spin, "linear")
+    try:
+        return [lin, time_constant_at(spin, "simulate", **options)]
+    except NoGrowthToFit as e:  # the linear answer stands, and says why there is no simulated one
+        return [replace(lin, warning=str(e).split(": ", 1)[-1])]

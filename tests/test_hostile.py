@@ -548,20 +548,87 @@ def test_json_is_valid_and_a_closed_pipe_is_quiet(tmp_path):
     assert p.wait(timeout=120) == 0 and err == "", err
 
 
-def test_a_simulated_time_constant_without_any_damper_is_refused(tmp_path, triana_pendulum):
-    """No pivot damper (a rigid core alone, or every damping zero): energy is conserved exactly, so there
-    is no growth to fit. The simulation is refused up front with that reason, where it used to run
-    600 s and report tau = -2e12 +/- 3e12 s with advice to run longer (an independent review); linear
-    gives 1/tau = 0 to rounding (tau = inf, or a huge tau inside a larger error bar); a stack with one
-    damper left still runs."""
+#: An independent review's random stack (seed 323 of its generator): three undamped pendulums, two of
+#: them unsprung, on a prolate core. Spun at 21.418... rpm its nutation mode grows without any damper
+#: (a conservative instability: an undamped slosh mode coupled to it), linear tau = 26.25 s.
+UNDAMPED_GROWTH_URDF = """<?xml version="1.0"?>
+<robot name="k323">
+  <link name="core">
+    <inertial>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <mass value="900"/>
+      <inertia ixx="588.596302453" ixy="0" ixz="0" iyy="583.719926928" iyz="0" izz="246.94463142"/>
+    </inertial>
+  </link>
+  <link name="b0">
+    <inertial>
+      <origin xyz="0 0 -0.298075810755" rpy="0 0 0"/>
+      <mass value="62.6036222874"/>
+      <inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.05"/>
+    </inertial>
+  </link>
+  <joint name="p0" type="floating">
+    <parent link="core"/>
+    <child link="b0"/>
+    <origin xyz="0.397403204144 -0.670129015014 0.388783553239" rpy="0 0 0"/>
+  </joint>
+  <slosh joint="p0" model="pendulum" stiffness="0 0 0" damping="0 0 0"/>
+  <link name="b1">
+    <inertial>
+      <origin xyz="0 0 -0.208398209968" rpy="0 0 0"/>
+      <mass value="55.6479754178"/>
+      <inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.05"/>
+    </inertial>
+  </link>
+  <joint name="p1" type="floating">
+    <parent link="core"/>
+    <child link="b1"/>
+    <origin xyz="0.0818155601568 -0.0239301109343 -0.0894504470254" rpy="0 0 0"/>
+  </joint>
+  <slosh joint="p1" model="pendulum" stiffness="8.9324571986 8.9324571986 8.9324571986" damping="0 0 0"/>
+  <link name="b2">
+    <inertial>
+      <origin xyz="0 0 -0.222642645733" rpy="0 0 0"/>
+      <mass value="44.4442105685"/>
+      <inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.05"/>
+    </inertial>
+  </link>
+  <joint name="p2" type="floating">
+    <parent link="core"/>
+    <child link="b2"/>
+    <origin xyz="0.0136664697193 0.0442478966881 -0.676293538697" rpy="0 0 0"/>
+  </joint>
+  <slosh joint="p2" model="pendulum" stiffness="0 0 0" damping="0 0 0"/>
+</robot>
+"""
+
+
+def test_a_simulated_time_constant_with_no_linear_growth_is_refused(tmp_path, triana_pendulum):
+    """Where the linearisation's growth rate is zero within its rounding bound (a rigid core; every
+    damping zero; a damper only on the axis a pendulum on the spin axis does not swing about), there is
+    no growth to fit: the simulation is refused up front with that reason (it used to run 600 s and
+    report tau = -2e12 +/- 3e12 s, or 4.7e9 +/- 1.1e8 s, advising a longer run: independent reviews), and
+    --method both keeps the linear answer with the reason as its warning. A stack that grows without
+    any damper (the review's conservative instability) still runs, and agrees with linear."""
     from slosh_pin import builder
-    path = tmp_path / "rigid.urdf"
-    path.write_text(builder.write_urdf("rigid", builder.RigidPart("core", 500.0, (0, 0, 0), (300.0, 290.0, 200.0)),
-                                       []))
-    for sm in (sp.load(path), triana_pendulum.with_params(tank_pivot_damping=0.0)):
+    from slosh_pin.timeconst import NoGrowthToFit, time_constants
+    core = builder.RigidPart("core", 500.0, (0, 0, 0), (300.0, 300.0, 200.0))
+    rigid, dead = tmp_path / "rigid.urdf", tmp_path / "dead.urdf"
+    rigid.write_text(builder.write_urdf("rigid", core, []))
+    dead.write_text(builder.write_urdf("dead", core, [builder.Pendulum(
+        "p0", "b0", (0, 0, 0.3), (0, 0, -0.2), 20.0, (0.1, 0.1, 0.05), (10.0, 10.0, 0.0), (0.0, 0.0, 5.0))]))
+    for sm in (sp.load(rigid), triana_pendulum.with_params(tank_pivot_damping=0.0), sp.load(dead)):
         lin = sp.time_constant(sm, 60.0, "linear")
         assert lin.tau_s == math.inf or lin.tau_err_s > abs(lin.tau_s) > 1e12
-        with pytest.raises(sp.SloshModelError, match="without a pivot damper") as e:
+        with pytest.raises(NoGrowthToFit, match="zero within its rounding bound") as e:
             sp.time_constant(sm, 60.0, "simulate")
-        assert sm.source in str(e.value)
+        assert sm.source in str(e.value) and isinstance(e.value, sp.SloshModelError)
+        both = time_constants(sm, 60.0, "both")
+        assert [r.method for r in both] == ["linear"] and "no growth to fit" in both[0].warning
+    path = tmp_path / "undamped_growth.urdf"
+    path.write_text(UNDAMPED_GROWTH_URDF)
+    sm, rpm = sp.load(path), 21.418184439613032
+    lin, sim = sp.time_constant(sm, rpm, "linear"), sp.time_constant(sm, rpm, "simulate")
+    assert not any(j.damping != (0.0, 0.0, 0.0) for j in sm.slosh)
+    assert 0 < lin.tau_s < 100 and abs(sim.tau_s - lin.tau_s) <= 2 * sim.tau_err_s
     assert math.isfinite(sp.time_constant(triana_pendulum, 60.0, "simulate").tau_s)
