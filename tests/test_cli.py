@@ -47,6 +47,16 @@ def test_timeconst_both_with_set(bundled_time_constants):
     assert f"{ref:.6g} s" in r.stdout and "grows" in r.stdout
 
 
+def test_timeconst_both_without_growth_keeps_the_linear_answer():
+    """Every damping zero: --method both prints the linear answer as neither growing nor decaying, and
+    says on stderr why there is no simulated one (exit 0), instead of a 600 s run to a meaningless fit."""
+    r = run("timeconst", "triana_pendulum", "--set", "tank_pivot.damping=0", "--method", "both")
+    assert r.returncode == 0, r.stderr
+    assert "[linear]" in r.stdout and "[simulate]" not in r.stdout
+    assert "neither grows nor decays" in r.stdout
+    assert "no growth to fit" in r.stderr
+
+
 def test_sweep_csv_and_minimum(tmp_path):
     out = tmp_path / "fig5"
     r = run("sweep", "triana_pendulum", "--vary", "tank_pivot.damping", "--values", "0.5:100:200:log",

@@ -8,7 +8,7 @@ import sys
 from ..errors import SloshModelError
 from ..sensitivity import EXACT, sensitivities
 from ..steady import SteadySpin
-from ..timeconst import PRECISION, SIM_DURATION, START, time_constants
+from ..timeconst import PRECISION, SIM_DURATION, START, no_growth, time_constants
 from .common import UNITS, UsageError, add_fit_options, add_model_options, fit_options, model_from_args
 
 #: Angles (deg) below this print as 0: rounding residue of an equilibrium search, not a deflection.
@@ -94,7 +94,8 @@ def run(args) -> int:
         print(json.dumps(out, allow_nan=False))
         return 0
     for r in res:
-        kind = "grows" if r.tau_s > 0 else "decays"
+        kind = ("neither grows nor decays: 1/tau is zero within its rounding bound" if no_growth(r)
+                else "grows" if r.tau_s > 0 else "decays")
         err = f" +/- {r.tau_err_s:.2g}" if r.method == "simulate" else ""
         print(f"{sm.name} at {args.rpm:g} rpm [{r.method}]: nutation time constant "
               f"tau = {r.tau_s:.6g}{err} s ({kind}), nutation frequency {r.frequency_rad_s:.6g} rad/s")
