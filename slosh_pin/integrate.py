@@ -78,21 +78,21 @@ class LieChart:
         """:meth:`joints` as one callable ``f(u, v, out)`` for a hot loop that owns its arrays (contiguous
         float64): the C kernel itself when :meth:`joints` would call it (bit-equal, without its dispatch),
         else :meth:`joints`. Bound when asked for: switching ``native`` off afterwards does not reach it."""
-        if native is not None and 0 < self.n < VECTORISE_FROM:
+        if native is not None and self.n:
             return native.jr_inv_rows
         return self.joints
 
     def joints(self, u: np.ndarray, v: np.ndarray, out: np.ndarray) -> None:
         """The joints' block: out = Jr(u_j)^-1 v_j for every spherical joint (u, v, out: 3 per joint)."""
+        if native is not None and self.n:
+            try:  # jr_inv_apply3 per joint in C (slosh_pin.kernels), any joint count: bit-equal to the plain floats
+                native.jr_inv_rows(u, v, out)
+                return
+            except (BufferError, TypeError, ValueError):  # not contiguous float64: the Python path
+                pass
         if self.n >= VECTORISE_FROM:
             out[:] = jr_inv_apply(u.reshape(-1, 3), v.reshape(-1, 3)).ravel()
         elif self.n:
-            if native is not None:
-                try:  # jr_inv_apply3 per joint in C (slosh_pin.kernels): bit-equal
-                    native.jr_inv_rows(u, v, out)
-                    return
-                except (BufferError, TypeError, ValueError):  # not contiguous float64: the Python path
-                    pass
             us, vs = u.tolist(), v.tolist()
             rows = []
             for i in range(0, len(vs), 3):

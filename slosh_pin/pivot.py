@@ -132,13 +132,16 @@ def pivot_torque(pv: Pivots, q: np.ndarray, v: np.ndarray, nv: int, out: np.ndar
             tau[iv:iv + 3] = s0 - c[0] * vs[iv], s1 - c[1] * vs[iv + 1], s2 - c[2] * vs[iv + 2]
         return tau
     n = len(pv.scalars)
+    if native is not None and n:
+        # joint_torque3's arithmetic in C (slosh_pin.kernels), at any joint count: bit-equal to the plain
+        # floats below, to rounding to the vectorised form (which beats plain floats, not C, from
+        # VECTORISE_FROM joints on: at six joints it took 30 us against C's 2)
+        try:
+            native.pivot_torque(q, v, pv.table, tau)
+            return tau
+        except (BufferError, TypeError, ValueError):  # not contiguous float64 (numpy: ValueError): Python
+            pass
     if n < VECTORISE_FROM:
-        if native is not None:
-            try:  # the same arithmetic in C (slosh_pin.kernels): bit-equal, without the per-float cost
-                native.pivot_torque(q, v, pv.table, tau)
-                return tau
-            except (BufferError, TypeError, ValueError):  # not contiguous float64 (numpy: ValueError): Python
-                pass
         qs, vs = q.tolist(), v.tolist()
         if pv.packed and nv == 6 + 3 * n:
             rows = []
@@ -165,7 +168,7 @@ def native_torque(pv: Pivots):
     :func:`pivot_torque`, and raises BufferError / TypeError / ValueError on arrays it cannot read (a
     caller then falls back to :func:`pivot_torque`); None when another path serves ``pv``. For a hot
     loop that calls the kernel itself, without :func:`pivot_torque`'s dispatch."""
-    if native is None or not pv.fast or len(pv.scalars) >= VECTORISE_FROM:
+    if native is None or not pv.fast or not pv.scalars:
         return None
     return native.pivot_torque, pv.table
 

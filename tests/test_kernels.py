@@ -312,3 +312,31 @@ def test_etd4_stage_kernel_refuses_to_be_reentered(triana_pendulum):
         out = np.zeros(n)
         holder["r"].into(z, out)
         assert np.abs(out - want).max() <= 1e-13 * (np.abs(etd.lin).dot(np.abs(z)).max() + np.abs(want).max())
+
+
+@needs_c
+def test_the_kernels_serve_many_joints_to_rounding_of_the_vectorised_path(tmp_path, monkeypatch):
+    """From VECTORISE_FROM joints on, the pure-Python path takes numpy's vectorised torques and chart
+    (they beat plain Python floats there, not C: six joints took 30 us a Dynamics.acceleration against
+    2 us with the kernels, an independent review). The kernels serve any count: on seven pendulums,
+    swung out at random, the accelerations and the chart rows equal the vectorised path's to rounding."""
+    from slosh_pin.dynamics import Dynamics
+    sm = _ring(tmp_path, 7)
+    fast, chart = Dynamics(sm), integrate.LieChart(sm.model)
+    assert "acceleration" in vars(fast) and chart.joints_kernel() is kernels.native.jr_inv_rows
+    monkeypatch.setattr(pivot, "native", None)
+    monkeypatch.setattr(integrate, "native", None)
+    slow = Dynamics(sm)
+    assert "acceleration" not in vars(slow)
+    rng = np.random.default_rng(15)
+    model = sm.model
+    for _ in range(20):
+        q = pin.integrate(model, pin.neutral(model), rng.normal(size=model.nv))
+        v = rng.normal(size=model.nv)
+        a, b = fast.acceleration(q, v), slow.acceleration(q, v)
+        assert np.abs(a - b).max() <= 1e-12 * np.abs(b).max()
+        u = rng.normal(size=model.nv - 6)
+        want, got = np.empty_like(u), np.empty_like(u)
+        chart.joints(u, v[6:], want)  # (the module's native is off: the vectorised rows)
+        kernels.native.jr_inv_rows(u, v[6:], got)
+        assert np.abs(got - want).max() <= 1e-13 * np.abs(want).max()
