@@ -164,7 +164,7 @@ static PyObject *jr_inv_rows(PyObject *self, PyObject *args)
    pin.exp6, SE3.actInv and pin.Jlog6, all called through the Python objects handed to the
    constructor. What moves to C is the glue between them (about 3 us of numpy's per-call cost on
    18-vectors): v = z_v + v_eq, the chart step, the pivot torques and the joints' rows (the kernels
-   above), the base row's 6 x 6 product and N = F - L z. The sums run in index order, not BLAS's,
+   above), the base row's 6 x 6 product and N = F - L z. The sums run in another order than BLAS's,
    so the result equals the Python path to rounding, not bit for bit (tests/test_kernels.py). */
 
 static int get_strided(PyObject *obj, Py_buffer *view, int ndim, const char *name)
@@ -338,7 +338,8 @@ static PyObject *remainder_into(Remainder *self, PyObject *const *args, Py_ssize
     double *ub = self->b_ub.buf, w[6];
     int still = 1;
     for (int i = 0; i < 6; i++) { ub[i] = z[nj + i]; still = still && ub[i] == 0.0; }
-    if (still) {  /* a step's start (u_b = 0): exp6 = I, Jlog6 = I, actInv(xi) = xi exactly, so the same bits */
+    if (still) {  /* a step's start (u_b = 0): exp6 = I, Jlog6 = I, actInv(xi) = xi exactly, so the same
+                     bits for a finite v (an infinite one: inf here, NaN there; both NaN after - L z) */
         for (int i = 0; i < 6; i++) out[nj + i] = v[i] - veq[i];
         goto linear;
     }
@@ -371,14 +372,14 @@ static PyObject *remainder_into(Remainder *self, PyObject *const *args, Py_ssize
     PyBuffer_Release(&bj);
 linear:
     {  /* N = F - L z, as sum_c z_c L[:, c]: every row its own sum (a latency chain per row was 5x slower at n = 42) */
-        double *acc = self->acc;
+        double *sum = self->acc;
         const double *lt = self->lin_t;
-        for (Py_ssize_t r = 0; r < n; r++) acc[r] = 0.0;
+        for (Py_ssize_t r = 0; r < n; r++) sum[r] = 0.0;
         for (Py_ssize_t c = 0; c < n; c++) {
             const double zc = z[c], *col = lt + c * n;
-            for (Py_ssize_t r = 0; r < n; r++) acc[r] += col[r] * zc;
+            for (Py_ssize_t r = 0; r < n; r++) sum[r] += col[r] * zc;
         }
-        for (Py_ssize_t r = 0; r < n; r++) out[r] -= acc[r];
+        for (Py_ssize_t r = 0; r < n; r++) out[r] -= sum[r];
     }
     Py_INCREF(Py_None);
     result = Py_None;
