@@ -548,59 +548,22 @@ def test_json_is_valid_and_a_closed_pipe_is_quiet(tmp_path):
     assert p.wait(timeout=120) == 0 and err == "", err
 
 
-#: An independent review's random stack (seed 323 of its generator): three undamped pendulums, two of
-#: them unsprung, on a prolate core. Spun at 21.418... rpm its nutation mode grows without any damper
-#: (a conservative instability: an undamped slosh mode coupled to it), linear tau = 26.25 s.
-UNDAMPED_GROWTH_URDF = """<?xml version="1.0"?>
-<robot name="k323">
-  <link name="core">
-    <inertial>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="900"/>
-      <inertia ixx="588.596302453" ixy="0" ixz="0" iyy="583.719926928" iyz="0" izz="246.94463142"/>
-    </inertial>
-  </link>
-  <link name="b0">
-    <inertial>
-      <origin xyz="0 0 -0.298075810755" rpy="0 0 0"/>
-      <mass value="62.6036222874"/>
-      <inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.05"/>
-    </inertial>
-  </link>
-  <joint name="p0" type="floating">
-    <parent link="core"/>
-    <child link="b0"/>
-    <origin xyz="0.397403204144 -0.670129015014 0.388783553239" rpy="0 0 0"/>
-  </joint>
-  <slosh joint="p0" model="pendulum" stiffness="0 0 0" damping="0 0 0"/>
-  <link name="b1">
-    <inertial>
-      <origin xyz="0 0 -0.208398209968" rpy="0 0 0"/>
-      <mass value="55.6479754178"/>
-      <inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.05"/>
-    </inertial>
-  </link>
-  <joint name="p1" type="floating">
-    <parent link="core"/>
-    <child link="b1"/>
-    <origin xyz="0.0818155601568 -0.0239301109343 -0.0894504470254" rpy="0 0 0"/>
-  </joint>
-  <slosh joint="p1" model="pendulum" stiffness="8.9324571986 8.9324571986 8.9324571986" damping="0 0 0"/>
-  <link name="b2">
-    <inertial>
-      <origin xyz="0 0 -0.222642645733" rpy="0 0 0"/>
-      <mass value="44.4442105685"/>
-      <inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.05"/>
-    </inertial>
-  </link>
-  <joint name="p2" type="floating">
-    <parent link="core"/>
-    <child link="b2"/>
-    <origin xyz="0.0136664697193 0.0442478966881 -0.676293538697" rpy="0 0 0"/>
-  </joint>
-  <slosh joint="p2" model="pendulum" stiffness="0 0 0" damping="0 0 0"/>
-</robot>
-"""
+def _undamped_growth_stack(tmp_path):
+    """An independent review's random stack (seed 323 of its generator): three undamped pendulums, two
+    of them unsprung, on a prolate core. Spun at 21.418... rpm its nutation mode grows without any
+    damper (a conservative instability: an undamped slosh mode coupled to it), linear tau = 26.25 s."""
+    from slosh_pin import builder
+    tanks = [builder.Pendulum(f"p{i}", f"b{i}", pivot, (0, 0, -arm), mass, (0.1, 0.1, 0.05), (k, k, k),
+                              (0.0, 0.0, 0.0))
+             for i, (pivot, arm, mass, k) in enumerate((
+                 ((0.397403204144, -0.670129015014, 0.388783553239), 0.298075810755, 62.6036222874, 0.0),
+                 ((0.0818155601568, -0.0239301109343, -0.0894504470254), 0.208398209968, 55.6479754178,
+                  8.9324571986),
+                 ((0.0136664697193, 0.0442478966881, -0.676293538697), 0.222642645733, 44.4442105685, 0.0)))]
+    core = builder.RigidPart("core", 900.0, (0, 0, 0), (588.596302453, 583.719926928, 246.94463142))
+    path = tmp_path / "undamped_growth.urdf"
+    path.write_text(builder.write_urdf("k323", core, tanks))
+    return sp.load(path)
 
 
 def test_a_simulated_time_constant_with_no_linear_growth_is_refused(tmp_path, triana_pendulum):
@@ -625,9 +588,7 @@ def test_a_simulated_time_constant_with_no_linear_growth_is_refused(tmp_path, tr
         assert sm.source in str(e.value) and isinstance(e.value, sp.SloshModelError)
         both = time_constants(sm, 60.0, "both")
         assert [r.method for r in both] == ["linear"] and "no growth to fit" in both[0].warning
-    path = tmp_path / "undamped_growth.urdf"
-    path.write_text(UNDAMPED_GROWTH_URDF)
-    sm, rpm = sp.load(path), 21.418184439613032
+    sm, rpm = _undamped_growth_stack(tmp_path), 21.418184439613032
     lin, sim = sp.time_constant(sm, rpm, "linear"), sp.time_constant(sm, rpm, "simulate")
     assert not any(j.damping != (0.0, 0.0, 0.0) for j in sm.slosh)
     assert 0 < lin.tau_s < 100 and abs(sim.tau_s - lin.tau_s) <= 2 * sim.tau_err_s
