@@ -44,6 +44,7 @@ import pinocchio as pin
 
 from .integrate import LieChart
 from .kernels import native
+from .pivot import native_torque
 
 #: phi-functions by scaling, a Taylor polynomial and modified squaring (Skaflestad & Wright, "The
 #: scaling and modified squaring method for matrix functions related to the exponential", Appl.
@@ -210,7 +211,6 @@ class ETD4:
         self._dq_joints = self._dq[6:]
         self._cache: dict[float, _Coefficients] = tables.setdefault("coefficients", {})
         self._phi: dict[float, np.ndarray] = tables.setdefault("psi", {})  # tau -> psi(tau)
-        self.evaluations = 0
         self._last = None  # (q, h, z0, N0, Na, Nb, Nc) of the last step, for dense output
         self._dense: dict[float, np.ndarray] = tables.setdefault("march", {})  # d -> the dense output's M(d)
         self._march = None
@@ -226,12 +226,11 @@ class ETD4:
 
     def _native_stage(self, dynamics):
         """``into(z, out)`` of the C Remainder for this step's model and L, or None where it does not
-        apply: no compiled kernels, no ``dynamics`` (a ``slosh_pin.dynamics.Dynamics`` whose
-        acceleration is ``accel``), a joint whose spring law has no C form (only the rotation-vector law
-        has). Any number of joints: unlike numpy's vectorised path, which beats plain Python floats from
-        VECTORISE_FROM joints on, a C loop over the joints beats both at every count."""
-        if (native is None or dynamics is None or self.accel != dynamics.acceleration
-                or not dynamics.pivots.fast):
+        apply: no ``dynamics`` (a ``slosh_pin.dynamics.Dynamics`` whose acceleration is ``accel``), or
+        torques that :func:`slosh_pin.pivot.pivot_torque` would not compute in C (no compiled kernels,
+        a joint whose spring law has no C form: :func:`slosh_pin.pivot.native_torque`); any number of
+        joints."""
+        if dynamics is None or self.accel != dynamics.acceleration or native_torque(dynamics.pivots) is None:
             return None
         nv = self.nv
         scratch = (np.zeros(nv), np.zeros(nv), np.zeros(nv), np.zeros(6))  # its dq, v, tau and u_b (it keeps them)
@@ -356,7 +355,6 @@ class ETD4:
         stages = self._blank.copy()
         z0, n0, na, nb, nc = stages[:n], stages[n:2 * n], stages[2 * n:3 * n], stages[3 * n:4 * n], stages[4 * n:]
         self._deviation_into(q, v, z0, base_zero=True)
-        self.evaluations += 4
         remainder = self._stage
         remainder(z0, n0)
         e2z = c.e2.dot(z0)

@@ -1,5 +1,5 @@
-"""The optional C kernels of the few-joint hot path (``slosh_pin/_kernels.c``, built by setup.py
-when the machine has a C compiler).
+"""The optional C kernels of the hot path (``slosh_pin/_kernels.c``, built by setup.py when the machine
+has a C compiler).
 
 Two of them compute exactly what the plain-float Python functions compute, with the same operations
 in the same order (no fused multiply-add), so results are bit-for-bit the same with or without them
@@ -12,8 +12,8 @@ per-float or per-call overhead: on a two-joint stack Dynamics.acceleration costs
 joints numpy's form took 30 us against 2 us. The third, ``Remainder``, is etd4's whole stage
 (:meth:`slosh_pin.expint.ETD4.remainder`) in one call: it still calls Pinocchio (``pin.integrate``,
 ``pin.aba``, ``pin.exp6``, ``SE3.actInv``, ``pin.Jlog6``) for all of Pinocchio's work, and does the
-vector glue between those calls in C; its sums run in index order, not BLAS's, so it agrees with the
-Python path to rounding rather than bit for bit (tested).
+vector glue between those calls in C; its sums run in another order than BLAS's, so it agrees with
+the Python path to rounding rather than bit for bit (tested).
 
 ``COMPILED`` is True when the extension loaded; ``SLOSH_PIN_PURE_PYTHON=1`` in the environment turns
 it off (the tests compare both paths).
