@@ -98,7 +98,14 @@ class TimeConstant:
 
 class NoGrowthToFit(SloshModelError):
     """method="simulate" refused because the linear nutation growth rate is zero to rounding
-    (:func:`no_growth`)."""
+    (:func:`no_growth`); ``reason``: the message without the model's source."""
+
+    def __init__(self, source: str, reason: str):
+        super().__init__(f"{source}: {reason}")
+        self.source, self.reason = source, reason
+
+    def __reduce__(self):  # (a study's worker process sends it back pickled)
+        return NoGrowthToFit, (self.source, self.reason)
 
 
 def no_growth(lin) -> bool:
@@ -148,7 +155,7 @@ def time_constant_at(spin: SteadySpin, method: str = "linear", nutation_deg: flo
     if method == "simulate" and no_growth(lin):
         # (the fit would chase a rate of zero through rounding for SIM_DURATION s, then suggest a longer run)
         raise NoGrowthToFit(
-            f"{spin.sm.source}: method='simulate' at {spin.rpm:g} rpm: the linearisation's nutation growth rate "
+            spin.sm.source, f"method='simulate' at {spin.rpm:g} rpm: the linearisation's nutation growth rate "
             f"is zero within its rounding bound (tau = {lin.tau_s:.3g} +/- {lin.tau_err_s:.3g} s): no damper "
             "acts on the nutation (none in the stack, or none on an axis it moves), so there is no growth to fit "
             "(method='linear' reports it)")
@@ -310,4 +317,4 @@ def time_constants(sm: SloshModel, rpm: float = 60.0, method: str = "both", **op
     try:
         return [lin, time_constant_at(spin, "simulate", **options)]
     except NoGrowthToFit as e:  # the linear answer stands, and says why there is no simulated one
-        return [replace(lin, warning=str(e).split(": ", 1)[-1])]
+        return [replace(lin, warning=e.reason)]

@@ -8,6 +8,7 @@ import io
 import json
 import math
 import os
+import pickle
 import re
 import resource
 import stat
@@ -586,6 +587,8 @@ def test_a_simulated_time_constant_with_no_linear_growth_is_refused(tmp_path, tr
         with pytest.raises(NoGrowthToFit, match="zero within its rounding bound") as e:
             sp.time_constant(sm, 60.0, "simulate")
         assert sm.source in str(e.value) and isinstance(e.value, sp.SloshModelError)
+        again = pickle.loads(pickle.dumps(e.value))  # (studies' worker processes send errors back)
+        assert str(again) == str(e.value) and again.reason == e.value.reason
         both = time_constants(sm, 60.0, "both")
         assert [r.method for r in both] == ["linear"] and "no growth to fit" in both[0].warning
     sm, rpm = _undamped_growth_stack(tmp_path), 21.418184439613032
